@@ -1,0 +1,15 @@
+//! buoyant: turn a 3D model into an object that floats the way its designer asked, then cut it.
+//!
+//! Data flows one way, one typed value per stage:
+//! [`mesh::Mesh`] -> [`pose::PosedMesh`] -> [`hydrostatics::Hydrostatics`] -> slices -> regions ->
+//! fill plan -> parts -> sheet layouts -> job -> SVG / DXF / PNG / G-code -> streamer -> port.
+//!
+//! Units inside the library: millimetres, grams, newtons. Every public name or doc that carries a
+//! unit says which.
+
+pub mod error;
+pub mod fsutil;
+pub mod mesh;
+pub mod profiles;
+
+pub use error::{Error, Result};

@@ -1,0 +1,289 @@
+//! Material profiles (`profiles/*.yaml`): sheet goods, fluids and, later, bolts, casting and print materials.
+//!
+//! The shipped profiles are compiled into the binary, so it works from any folder; a folder named by
+//! `BUOYANT_PROFILES` (or `--profiles`) is searched first, so users can add or override profiles by name.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// The profiles shipped in `profiles/`, as (file name, text).
+const BUILTIN: &[(&str, &str)] = &[
+    ("plywood-3mm.yaml", include_str!("../profiles/plywood-3mm.yaml")),
+    ("water.yaml", include_str!("../profiles/water.yaml")),
+    ("seawater.yaml", include_str!("../profiles/seawater.yaml")),
+];
+
+/// One profile file: the `kind` key says which.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Profile {
+    /// Sheet material for laser-cut layers.
+    Sheet(SheetMaterial),
+    /// A fluid the object floats in.
+    Fluid(Fluid),
+}
+
+impl Profile {
+    /// The profile's name (what `--material` / `--fluid` take).
+    pub fn name(&self) -> &str {
+        match self {
+            Profile::Sheet(s) => &s.name,
+            Profile::Fluid(f) => &f.name,
+        }
+    }
+}
+
+/// A sheet material such as plywood.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SheetMaterial {
+    /// Name used on the command line.
+    pub name: String,
+    /// One-line human description.
+    #[serde(default)]
+    pub description: String,
+    /// Measured sheet thickness (mm).
+    pub thickness_mm: f64,
+    /// Mean density (g/cm3).
+    pub density_g_cm3: f64,
+    /// Standard deviation of the density between sheets (g/cm3).
+    #[serde(default)]
+    pub density_std_g_cm3: f64,
+    /// Default stock sheet.
+    pub sheet: SheetSize,
+    /// Laser settings per machine class (e.g. `diode`, `co2`).
+    #[serde(default)]
+    pub laser: BTreeMap<String, LaserSettings>,
+}
+
+/// Stock sheet size and the unusable margin along its edges.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SheetSize {
+    /// Sheet width (mm).
+    pub width_mm: f64,
+    /// Sheet height (mm).
+    pub height_mm: f64,
+    /// Margin kept free along every edge and between parts (mm).
+    pub margin_mm: f64,
+}
+
+/// Cut, score and engrave settings of one material on one class of machine.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LaserSettings {
+    /// Through cuts.
+    pub cut: LaserPass,
+    /// Light score lines (strut marks, glue guides).
+    pub score: LaserPass,
+    /// Engraved labels.
+    pub engrave: LaserPass,
+}
+
+/// One laser operation's speed, power and pass count.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LaserPass {
+    /// Feed while the laser is on (mm/min).
+    pub speed_mm_min: f64,
+    /// Laser power as a percentage of the machine's maximum S.
+    pub power_pct: f64,
+    /// Number of passes.
+    pub passes: u32,
+}
+
+/// A fluid.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    /// Name used on the command line.
+    pub name: String,
+    /// One-line human description.
+    #[serde(default)]
+    pub description: String,
+    /// Density (g/cm3).
+    pub density_g_cm3: f64,
+}
+
+/// Where profiles are looked up: a user folder first, then the built-in set.
+#[derive(Debug, Clone, Default)]
+pub struct Catalog {
+    dir: Option<PathBuf>,
+}
+
+impl Catalog {
+    /// A catalog searching `dir` (if any) before the built-in profiles. With `None`, the
+    /// `BUOYANT_PROFILES` environment variable is used when set.
+    pub fn new(dir: Option<PathBuf>) -> Self {
+        let dir = dir.or_else(|| std::env::var_os("BUOYANT_PROFILES").map(PathBuf::from));
+        Catalog { dir }
+    }
+
+    /// Every profile, user ones overriding built-ins of the same name, sorted by name.
+    pub fn all(&self) -> Result<Vec<Profile>> {
+        let mut by_name: BTreeMap<String, Profile> = BTreeMap::new();
+        for (file, text) in BUILTIN {
+            let p = parse_profile(Path::new(file), text)?;
+            by_name.insert(p.name().to_string(), p);
+        }
+        if let Some(dir) = &self.dir {
+            let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+            let mut files: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "yaml" || x == "yml"))
+                .collect();
+            files.sort();
+            for f in files {
+                let text = std::fs::read_to_string(&f).map_err(|e| Error::io(&f, e))?;
+                let p = parse_profile(&f, &text)?;
+                by_name.insert(p.name().to_string(), p);
+            }
+        }
+        Ok(by_name.into_values().collect())
+    }
+
+    /// The profile called `name`, or an error listing the names that exist.
+    pub fn get(&self, name: &str) -> Result<Profile> {
+        let all = self.all()?;
+        if let Some(p) = all.iter().find(|p| p.name() == name) {
+            return Ok(p.clone());
+        }
+        let names: Vec<&str> = all.iter().map(|p| p.name()).collect();
+        Err(Error::Invalid(format!(
+            "no material or fluid profile named '{name}'; known: {}",
+            names.join(", ")
+        )))
+    }
+
+    /// The sheet material called `name`.
+    pub fn sheet(&self, name: &str) -> Result<SheetMaterial> {
+        match self.get(name)? {
+            Profile::Sheet(s) => Ok(s),
+            other => Err(Error::Invalid(format!(
+                "profile '{name}' is a {} profile, not a sheet material",
+                kind_name(&other)
+            ))),
+        }
+    }
+
+    /// The fluid called `name`.
+    pub fn fluid(&self, name: &str) -> Result<Fluid> {
+        match self.get(name)? {
+            Profile::Fluid(f) => Ok(f),
+            other => Err(Error::Invalid(format!(
+                "profile '{name}' is a {} profile, not a fluid",
+                kind_name(&other)
+            ))),
+        }
+    }
+}
+
+fn kind_name(p: &Profile) -> &'static str {
+    match p {
+        Profile::Sheet(_) => "sheet",
+        Profile::Fluid(_) => "fluid",
+    }
+}
+
+/// Parse and validate one profile file's text; errors name the file and the key.
+pub fn parse_profile(path: &Path, text: &str) -> Result<Profile> {
+    let p: Profile = serde_yaml::from_str(text).map_err(|e| {
+        let place = e
+            .location()
+            .map(|l| format!(" (line {}, column {})", l.line(), l.column()))
+            .unwrap_or_default();
+        Error::Invalid(format!("{}{place}: {e}", path.display()))
+    })?;
+    validate(path, &p)?;
+    Ok(p)
+}
+
+fn validate(path: &Path, p: &Profile) -> Result<()> {
+    let bad = |key: &str, why: &str| {
+        Err(Error::Invalid(format!(
+            "{}: key '{key}' {why}",
+            path.display()
+        )))
+    };
+    match p {
+        Profile::Sheet(s) => {
+            if !(s.thickness_mm > 0.0 && s.thickness_mm.is_finite()) {
+                return bad("thickness_mm", "must be a positive number of millimetres");
+            }
+            if !(s.density_g_cm3 > 0.0 && s.density_g_cm3.is_finite()) {
+                return bad("density_g_cm3", "must be a positive density in g/cm3");
+            }
+            if !(s.density_std_g_cm3 >= 0.0) {
+                return bad("density_std_g_cm3", "must be zero or positive");
+            }
+            if !(s.sheet.width_mm > 0.0 && s.sheet.height_mm > 0.0) {
+                return bad("sheet", "needs positive width_mm and height_mm");
+            }
+            if !(s.sheet.margin_mm >= 0.0)
+                || 2.0 * s.sheet.margin_mm >= s.sheet.width_mm.min(s.sheet.height_mm)
+            {
+                return bad("sheet.margin_mm", "must be >= 0 and leave room on the sheet");
+            }
+            for (class, l) in &s.laser {
+                for (op, pass) in [("cut", l.cut), ("score", l.score), ("engrave", l.engrave)] {
+                    if !(pass.speed_mm_min > 0.0) {
+                        return bad(&format!("laser.{class}.{op}.speed_mm_min"), "must be > 0");
+                    }
+                    if !(0.0..=100.0).contains(&pass.power_pct) {
+                        return bad(&format!("laser.{class}.{op}.power_pct"), "must be 0..100");
+                    }
+                    if pass.passes == 0 {
+                        return bad(&format!("laser.{class}.{op}.passes"), "must be >= 1");
+                    }
+                }
+            }
+        }
+        Profile::Fluid(f) => {
+            if !(f.density_g_cm3 > 0.0 && f.density_g_cm3.is_finite()) {
+                return bad("density_g_cm3", "must be a positive density in g/cm3");
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_parse() {
+        let c = Catalog { dir: None };
+        let ply = c.sheet("plywood-3mm").unwrap();
+        assert_eq!(ply.thickness_mm, 3.175);
+        assert_eq!(ply.density_g_cm3, 0.63);
+        assert_eq!(ply.density_std_g_cm3, 0.0089);
+        assert_eq!(c.fluid("water").unwrap().density_g_cm3, 1.0);
+        assert_eq!(c.fluid("seawater").unwrap().density_g_cm3, 1.025);
+    }
+
+    #[test]
+    fn unknown_key_is_rejected_with_file_name() {
+        let text = "name: x\nkind: fluid\ndensity_g_cm3: 1\ncolour: blue\n";
+        let e = parse_profile(Path::new("x.yaml"), text).unwrap_err().to_string();
+        assert!(e.contains("x.yaml") && e.contains("colour"), "{e}");
+    }
+
+    #[test]
+    fn bad_value_names_the_key() {
+        let text = "name: x\nkind: fluid\ndensity_g_cm3: -1\n";
+        let e = parse_profile(Path::new("x.yaml"), text).unwrap_err().to_string();
+        assert!(e.contains("density_g_cm3"), "{e}");
+    }
+
+    #[test]
+    fn wrong_kind_and_missing_name() {
+        let c = Catalog { dir: None };
+        assert!(c.sheet("water").unwrap_err().to_string().contains("not a sheet"));
+        assert!(c.get("nope").unwrap_err().to_string().contains("plywood-3mm"));
+    }
+}

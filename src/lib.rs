@@ -9,6 +9,7 @@
 
 pub mod error;
 pub mod fsutil;
+pub mod geom2d;
 pub mod job;
 pub mod mesh;
 pub mod profiles;

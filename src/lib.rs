@@ -7,11 +7,20 @@
 //! Units inside the library: millimetres, grams, newtons. Every public name or doc that carries a
 //! unit says which.
 
+// Numeric kernels index several parallel arrays by one counter, and `!(x > 0.0)` is how we
+// reject NaN along with non-positive values: both lints fight the clearer form here.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod analyze;
+pub mod dsu;
 pub mod error;
 pub mod fsutil;
 pub mod geom2d;
+pub mod hydrostatics;
 pub mod job;
 pub mod mesh;
+pub mod pose;
 pub mod profiles;
+pub mod timings;
 
 pub use error::{Error, Result};

@@ -21,6 +21,7 @@ pub mod job;
 pub mod mesh;
 pub mod pose;
 pub mod profiles;
+pub mod shapes;
 pub mod timings;
 
 pub use error::{Error, Result};

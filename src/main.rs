@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 
 use buoyant::mesh::Units;
@@ -116,8 +115,7 @@ fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         density_g_cm3: a.density,
     };
     let mut t = Timings::start();
-    let report = buoyant::analyze::analyze(&a.pose.mesh, &opts, &mut t)
-        .with_context(|| format!("cannot analyze {}", a.pose.mesh.display()))?;
+    let report = buoyant::analyze::analyze(&a.pose.mesh, &opts, &mut t)?;
     if a.json {
         for w in &report.warnings {
             eprintln!("warning: {w}");

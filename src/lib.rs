@@ -18,6 +18,7 @@ pub mod fsutil;
 pub mod geom2d;
 pub mod hydrostatics;
 pub mod job;
+pub mod lp;
 pub mod mesh;
 pub mod pose;
 pub mod profiles;

@@ -259,54 +259,67 @@ fn match_edges(
     vertices: &[[f64; 3]],
     faces: &[[u32; 3]],
 ) -> std::result::Result<Vec<[u32; 3]>, String> {
-    // Key: undirected edge (min, max); payload: face * 4 + local edge index.
-    let mut edges: Vec<(u64, u32)> = faces
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(f, t)| {
-            (0..3).map(move |k| {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                let key = ((a.min(b) as u64) << 32) | a.max(b) as u64;
-                (key, (f as u32) * 4 + k as u32)
-            })
-        })
-        .collect();
-    edges.par_sort_unstable();
+    // Bucket the directed edges by their smaller vertex (a counting sort, linear time), then
+    // group each small bucket by the larger vertex. Payload: face * 4 + local edge index.
+    let nv = vertices.len();
+    let mut start = vec![0u32; nv + 1];
+    for t in faces {
+        for k in 0..3 {
+            start[t[k].min(t[(k + 1) % 3]) as usize + 1] += 1;
+        }
+    }
+    for v in 0..nv {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut slots = vec![(0u32, 0u32); faces.len() * 3];
+    for (f, t) in faces.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let lo = a.min(b) as usize;
+            slots[fill[lo] as usize] = (a.max(b), (f as u32) * 4 + k as u32);
+            fill[lo] += 1;
+        }
+    }
     let mut neighbors = vec![[u32::MAX; 3]; faces.len()];
     let (mut boundary, mut nonmanifold, mut misoriented) = (0usize, 0usize, 0usize);
     let (mut ex_boundary, mut ex_nonmanifold, mut ex_misoriented) = (None, None, None);
-    let mut i = 0;
-    while i < edges.len() {
-        let mut j = i + 1;
-        while j < edges.len() && edges[j].0 == edges[i].0 {
-            j += 1;
-        }
-        let key = edges[i].0;
-        match j - i {
-            1 => {
-                boundary += 1;
-                ex_boundary.get_or_insert(key);
+    let dir = |x: u32| {
+        let t = faces[(x / 4) as usize];
+        let k = (x % 4) as usize;
+        t[k] < t[(k + 1) % 3]
+    };
+    for lo in 0..nv {
+        let bucket = &mut slots[start[lo] as usize..start[lo + 1] as usize];
+        bucket.sort_unstable();
+        let mut i = 0;
+        while i < bucket.len() {
+            let mut j = i + 1;
+            while j < bucket.len() && bucket[j].0 == bucket[i].0 {
+                j += 1;
             }
-            2 => {
-                let (p, q) = (edges[i].1, edges[i + 1].1);
-                let dir = |x: u32| {
-                    let t = faces[(x / 4) as usize];
-                    let k = (x % 4) as usize;
-                    t[k] < t[(k + 1) % 3]
-                };
-                if dir(p) == dir(q) {
-                    misoriented += 1;
-                    ex_misoriented.get_or_insert(key);
+            let key = ((lo as u64) << 32) | bucket[i].0 as u64;
+            match j - i {
+                1 => {
+                    boundary += 1;
+                    ex_boundary.get_or_insert(key);
                 }
-                neighbors[(p / 4) as usize][(p % 4) as usize] = q / 4;
-                neighbors[(q / 4) as usize][(q % 4) as usize] = p / 4;
+                2 => {
+                    let (p, q) = (bucket[i].1, bucket[i + 1].1);
+                    if dir(p) == dir(q) {
+                        misoriented += 1;
+                        ex_misoriented.get_or_insert(key);
+                    }
+                    neighbors[(p / 4) as usize][(p % 4) as usize] = q / 4;
+                    neighbors[(q / 4) as usize][(q % 4) as usize] = p / 4;
+                }
+                _ => {
+                    nonmanifold += 1;
+                    ex_nonmanifold.get_or_insert(key);
+                }
             }
-            _ => {
-                nonmanifold += 1;
-                ex_nonmanifold.get_or_insert(key);
-            }
+            i = j;
         }
-        i = j;
     }
     let at = |key: u64| {
         let (a, b) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);

@@ -27,7 +27,8 @@ fn check(name: &str, got: f64, want: f64, tol: f64) {
 }
 
 /// (mesh, h, V, KB, waterplane area, BM_T, BM_L, BM_min) from tests/data's reference table.
-const TABLE: &[(&str, f64, f64, f64, f64, f64, f64, f64)] = &[
+type Row = (&'static str, f64, f64, f64, f64, f64, f64, f64);
+const TABLE: &[Row] = &[
     (
         "box_barge_10x4x2.stl",
         1.0,
@@ -221,7 +222,7 @@ fn ring_lying_flat_hole_is_not_displacement() {
 fn hollow_sphere_void_counts_and_mass_excludes_it() {
     let outer = uv_sphere([0.0, 0.0, 50.0], 50.0, 48, 96);
     let inner = uv_sphere([0.0, 0.0, 50.0], 40.0, 48, 96).inverted();
-    let m = outer.clone().add(inner).into_mesh().unwrap();
+    let m = outer.clone().join(inner).into_mesh().unwrap();
     let solid_outer = outer.into_mesh().unwrap();
     for h in [30.0, 50.0, 70.0, 120.0] {
         let hs = hydrostatics(&m, h);
@@ -262,7 +263,7 @@ fn catamaran_has_two_waterplane_pieces() {
     // Two 100 x 10 x 10 hulls, 30 apart, waterline 5 (whatever joins them above the water does
     // not change anything below it).
     let cat = cuboid([0.0, 0.0, 0.0], [100.0, 10.0, 10.0])
-        .add(cuboid([0.0, 40.0, 0.0], [100.0, 50.0, 10.0]))
+        .join(cuboid([0.0, 40.0, 0.0], [100.0, 50.0, 10.0]))
         .into_mesh();
     let m = cat.unwrap();
     let hs = hydrostatics(&m, 5.0);
@@ -327,8 +328,8 @@ fn totally_submerged_body() {
 fn sealed_void_in_submerged_hull_and_ball_in_void() {
     // A box with a sealed void holding a loose ball: the ball sits inside the dry void.
     let m = cuboid([0.0; 3], [100.0, 100.0, 100.0])
-        .add(cuboid([10.0; 3], [90.0; 3]).inverted())
-        .add(uv_sphere([50.0, 50.0, 30.0], 15.0, 24, 48))
+        .join(cuboid([10.0; 3], [90.0; 3]).inverted())
+        .join(uv_sphere([50.0, 50.0, 30.0], 15.0, 24, 48))
         .into_mesh()
         .unwrap();
     for h in [20.0, 40.0, 60.0, 200.0] {

@@ -1,0 +1,616 @@
+//! The buoyancy LP (paper Eqs. 4-8): which fill variables to keep so the object floats as asked.
+//!
+//! Variables 0 <= v_i <= 1 scale fill elements of mass m_i at centroid c_i (pixels of wood, later
+//! bolts or cast material). Constraints: total mass = displaced mass (Eq. 5), x_G = x_B and
+//! y_G = y_B (Eq. 6 for vertical gravity). Objective: maximise z_M - z_G, i.e. minimise the
+//! first moment sum(m_i z_i v_i) since the mass is fixed. Eq. 7 (z_M > z_G) is checked on the result.
+//!
+//! Solving: with three equality rows, a vertex optimum keeps the elements below a plane
+//! z < a + b x + c y and has at most three fractional variables. Large problems are solved in two
+//! steps: an interior-point solve (clarabel) over coarse cells gives the plane from its duals; the
+//! elements far from that plane are fixed, and an exact simplex solve (microlp) over the band left
+//! gives the vertex solution. The plane through the band solution's fractional elements then
+//! certifies every fixed element (right side of the plane), else the band is widened. Small
+//! problems go straight to the simplex. Both solvers are pure Rust (good_lp without default features).
+
+use std::time::Instant;
+
+use good_lp::solvers::clarabel::clarabel;
+use good_lp::solvers::microlp::microlp;
+use good_lp::{DualValues, ResolutionError};
+use good_lp::{Expression, ProblemVariables, Solution, SolutionWithDual, SolverModel, variable};
+use rustc_hash::FxHashMap;
+use serde::Serialize;
+
+use crate::{Error, Result};
+
+/// One fill element: a pixel, voxel, bolt or cast cell.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FillVar {
+    /// Mass when kept (g).
+    pub mass_g: f64,
+    /// Centroid (mm, posed frame).
+    pub centroid_mm: [f64; 3],
+}
+
+/// A mass at a point, e.g. the fixed shell.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct PointMass {
+    /// Mass (g).
+    pub mass_g: f64,
+    /// Centroid (mm).
+    pub centroid_mm: [f64; 3],
+}
+
+/// What the design must achieve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Target {
+    /// Total mass = displaced fluid mass (g).
+    pub mass_g: f64,
+    /// x and y of the centre of buoyancy (mm): C_G must lie on the vertical through it.
+    pub center_xy_mm: [f64; 2],
+    /// Metacentre height z_M (mm).
+    pub metacenter_z_mm: f64,
+}
+
+/// An extra linear row over the fill variables: sum(coef * v) <= rhs (e.g. bolt collisions, Eq. 11).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtraRow {
+    /// (variable index, coefficient).
+    pub terms: Vec<(usize, f64)>,
+    /// Right-hand side.
+    pub rhs: f64,
+}
+
+/// The LP to solve.
+#[derive(Debug, Clone)]
+pub struct FillProblem {
+    /// The fill elements.
+    pub vars: Vec<FillVar>,
+    /// Mass that is always there (the shell, fixed parts).
+    pub fixed: PointMass,
+    /// The target.
+    pub target: Target,
+    /// Extra rows; with any, the problem is solved directly by the simplex (no band reduction).
+    pub extra: Vec<ExtraRow>,
+}
+
+/// Which path solved the LP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strategy {
+    /// One simplex solve over every variable.
+    Direct,
+    /// Coarse interior-point solve, then an exact simplex over the band near the optimal plane.
+    CoarseThenBand,
+}
+
+/// The LP's answer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FillSolution {
+    /// v_i in [0, 1] per variable.
+    pub values: Vec<f64>,
+    /// Variables strictly between 0 and 1 (1e-6 tolerance).
+    pub fractional: usize,
+    /// Variables in the exact (simplex) solve.
+    pub exact_vars: usize,
+    /// Which path solved it.
+    pub strategy: Strategy,
+    /// Band widenings needed before the plane certified every fixed variable.
+    pub band_rounds: usize,
+    /// Wall time of the solve (ms).
+    pub solve_ms: f64,
+}
+
+/// Why there is no design.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum Infeasible {
+    /// Even with every fill element removed it is heavier than the displaced fluid.
+    TooHeavy {
+        /// Lightest possible mass (g).
+        lightest_g: f64,
+        /// Target (g).
+        target_g: f64,
+    },
+    /// Even solid it is lighter than the displaced fluid.
+    TooLight {
+        /// Heaviest possible mass (g).
+        heaviest_g: f64,
+        /// Target (g).
+        target_g: f64,
+    },
+    /// The mass can be met but the centre of gravity cannot be put under the centre of buoyancy.
+    CannotCenter {
+        /// Target mass (g).
+        target_g: f64,
+    },
+    /// The best design has its centre of gravity above the metacentre.
+    Unstable {
+        /// Best GM = z_M - z_G (mm), not positive.
+        best_gm_mm: f64,
+    },
+}
+
+/// Tolerance for calling a value fractional.
+const FRAC_EPS: f64 = 1e-6;
+/// Problems up to this size go straight to the simplex.
+const DIRECT_MAX: usize = 4000;
+/// Target number of coarse cells.
+const COARSE_CELLS: usize = 3000;
+
+/// Solve the LP; `Ok(Err(..))` is a well-posed request with no solution, explained.
+pub fn solve(p: &FillProblem) -> Result<std::result::Result<FillSolution, Infeasible>> {
+    let start = Instant::now();
+    let total: f64 = p.vars.iter().map(|v| v.mass_g).sum();
+    let lightest = p.fixed.mass_g;
+    let heaviest = lightest + total;
+    let target = p.target.mass_g;
+    let tol = 1e-9 * target.abs().max(1.0);
+    if lightest > target + tol {
+        return Ok(Err(Infeasible::TooHeavy {
+            lightest_g: lightest,
+            target_g: target,
+        }));
+    }
+    if heaviest < target - tol {
+        return Ok(Err(Infeasible::TooLight {
+            heaviest_g: heaviest,
+            target_g: target,
+        }));
+    }
+    let frame = Frame::new(p);
+    let all: Vec<usize> = (0..p.vars.len()).collect();
+    let (values, exact_vars, strategy, rounds) =
+        if p.vars.len() <= DIRECT_MAX || !p.extra.is_empty() {
+            match simplex(p, &frame, &all, &vec![0.0; p.vars.len()])? {
+                Some(v) => (v, p.vars.len(), Strategy::Direct, 0),
+                None => return Ok(Err(Infeasible::CannotCenter { target_g: target })),
+            }
+        } else {
+            match coarse_then_band(p, &frame)? {
+                Some(r) => r,
+                None => return Ok(Err(Infeasible::CannotCenter { target_g: target })),
+            }
+        };
+    let fractional = values
+        .iter()
+        .filter(|&&v| v > FRAC_EPS && v < 1.0 - FRAC_EPS)
+        .count();
+    let sol = FillSolution {
+        values,
+        fractional,
+        exact_vars,
+        strategy,
+        band_rounds: rounds,
+        solve_ms: start.elapsed().as_secs_f64() * 1e3,
+    };
+    let (_, g) = mass_properties(p, &sol.values);
+    let gm = p.target.metacenter_z_mm - g[2];
+    if gm <= 0.0 {
+        return Ok(Err(Infeasible::Unstable { best_gm_mm: gm }));
+    }
+    Ok(Ok(sol))
+}
+
+/// Total mass (g) and centre of gravity (mm) of the fixed mass plus the fill at `values`.
+pub fn mass_properties(p: &FillProblem, values: &[f64]) -> (f64, [f64; 3]) {
+    let mut m = p.fixed.mass_g;
+    let mut s = [
+        p.fixed.mass_g * p.fixed.centroid_mm[0],
+        p.fixed.mass_g * p.fixed.centroid_mm[1],
+        p.fixed.mass_g * p.fixed.centroid_mm[2],
+    ];
+    for (v, x) in p.vars.iter().zip(values) {
+        let w = v.mass_g * x;
+        m += w;
+        for k in 0..3 {
+            s[k] += w * v.centroid_mm[k];
+        }
+    }
+    if m == 0.0 {
+        return (0.0, p.fixed.centroid_mm);
+    }
+    (m, [s[0] / m, s[1] / m, s[2] / m])
+}
+
+/// Coordinates centred on the target and scaled, so the rows are well conditioned.
+struct Frame {
+    origin: [f64; 3],
+    scale: f64,
+    mass_scale: f64,
+}
+
+impl Frame {
+    fn new(p: &FillProblem) -> Frame {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for v in &p.vars {
+            for k in 0..3 {
+                lo[k] = lo[k].min(v.centroid_mm[k]);
+                hi[k] = hi[k].max(v.centroid_mm[k]);
+            }
+        }
+        let span = (0..3).map(|k| hi[k] - lo[k]).fold(1e-9, f64::max);
+        Frame {
+            origin: [
+                p.target.center_xy_mm[0],
+                p.target.center_xy_mm[1],
+                0.5 * (lo[2] + hi[2]),
+            ],
+            scale: 1.0 / span,
+            mass_scale: 1.0 / p.target.mass_g.max(1e-12),
+        }
+    }
+    /// (mass, x, y, z) of an element in the LP's units.
+    fn coords(&self, v: &FillVar) -> [f64; 4] {
+        let c = v.centroid_mm;
+        [
+            v.mass_g * self.mass_scale,
+            (c[0] - self.origin[0]) * self.scale,
+            (c[1] - self.origin[1]) * self.scale,
+            (c[2] - self.origin[2]) * self.scale,
+        ]
+    }
+    /// Right-hand sides of the three rows: what the fill must contribute.
+    fn rhs(&self, p: &FillProblem) -> [f64; 3] {
+        let m = (p.target.mass_g - p.fixed.mass_g) * self.mass_scale;
+        let fm = p.fixed.mass_g * self.mass_scale;
+        [
+            m,
+            -fm * (p.fixed.centroid_mm[0] - self.origin[0]) * self.scale,
+            -fm * (p.fixed.centroid_mm[1] - self.origin[1]) * self.scale,
+        ]
+    }
+}
+
+/// Exact simplex over `free` variables; every other variable is held at `base[i]`.
+fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<Option<Vec<f64>>> {
+    let mut rhs = f.rhs(p);
+    let is_free = {
+        let mut v = vec![false; p.vars.len()];
+        for &i in free {
+            v[i] = true;
+        }
+        v
+    };
+    for (i, v) in p.vars.iter().enumerate() {
+        if !is_free[i] && base[i] != 0.0 {
+            let c = f.coords(v);
+            rhs[0] -= c[0] * base[i];
+            rhs[1] -= c[0] * c[1] * base[i];
+            rhs[2] -= c[0] * c[2] * base[i];
+        }
+    }
+    let mut vars = ProblemVariables::new();
+    let xs: Vec<_> = free
+        .iter()
+        .map(|_| vars.add(variable().min(0.0).max(1.0)))
+        .collect();
+    let mut obj = Expression::default();
+    let mut rows = [
+        Expression::default(),
+        Expression::default(),
+        Expression::default(),
+    ];
+    for (j, &i) in free.iter().enumerate() {
+        let c = f.coords(&p.vars[i]);
+        obj.add_mul(c[0] * c[3], xs[j]);
+        rows[0].add_mul(c[0], xs[j]);
+        rows[1].add_mul(c[0] * c[1], xs[j]);
+        rows[2].add_mul(c[0] * c[2], xs[j]);
+    }
+    let [r0, r1, r2] = rows;
+    let mut model = vars.minimise(obj).using(microlp);
+    model.add_constraint(r0.eq(rhs[0]));
+    model.add_constraint(r1.eq(rhs[1]));
+    model.add_constraint(r2.eq(rhs[2]));
+    let slot: FxHashMap<usize, usize> = free.iter().enumerate().map(|(j, &i)| (i, j)).collect();
+    for row in &p.extra {
+        let mut e = Expression::default();
+        let mut rhs = row.rhs;
+        for &(i, c) in &row.terms {
+            match slot.get(&i) {
+                Some(&j) => e.add_mul(c, xs[j]),
+                None => rhs -= c * base[i],
+            }
+        }
+        model.add_constraint(e.leq(rhs));
+    }
+    match model.solve() {
+        Ok(s) => {
+            let mut out = base.to_vec();
+            for (j, &i) in free.iter().enumerate() {
+                out[i] = s.value(xs[j]).clamp(0.0, 1.0);
+            }
+            Ok(Some(out))
+        }
+        Err(ResolutionError::Infeasible) => Ok(None),
+        Err(e) => Err(Error::Invalid(format!("the LP solver failed: {e}"))),
+    }
+}
+
+type BandResult = Option<(Vec<f64>, usize, Strategy, usize)>;
+
+fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
+    let n = p.vars.len();
+    let coords: Vec<[f64; 4]> = p.vars.iter().map(|v| f.coords(v)).collect();
+    // Coarse cells: a cubic grid sized for about COARSE_CELLS occupied cells.
+    let mut cell = (1.0 / (COARSE_CELLS as f64)).cbrt();
+    let (cells, cell_of) = loop {
+        let mut map: FxHashMap<[i64; 3], usize> = FxHashMap::default();
+        let mut cell_of = Vec::with_capacity(n);
+        for c in &coords {
+            let key = [
+                (c[1] / cell).floor() as i64,
+                (c[2] / cell).floor() as i64,
+                (c[3] / cell).floor() as i64,
+            ];
+            let next = map.len();
+            cell_of.push(*map.entry(key).or_insert(next));
+        }
+        if map.len() <= 2 * COARSE_CELLS || cell > 1.0 {
+            break (map.len(), cell_of);
+        }
+        cell *= 1.5;
+    };
+    let mut agg = vec![[0.0f64; 4]; cells];
+    for (i, c) in coords.iter().enumerate() {
+        let a = &mut agg[cell_of[i]];
+        a[0] += c[0];
+        a[1] += c[0] * c[1];
+        a[2] += c[0] * c[2];
+        a[3] += c[0] * c[3];
+    }
+    let rhs = f.rhs(p);
+    let mut vars = ProblemVariables::new();
+    let xs: Vec<_> = (0..cells)
+        .map(|_| vars.add(variable().min(0.0).max(1.0)))
+        .collect();
+    let mut obj = Expression::default();
+    let mut rows = [
+        Expression::default(),
+        Expression::default(),
+        Expression::default(),
+    ];
+    for (j, a) in agg.iter().enumerate() {
+        obj.add_mul(a[3], xs[j]);
+        rows[0].add_mul(a[0], xs[j]);
+        rows[1].add_mul(a[1], xs[j]);
+        rows[2].add_mul(a[2], xs[j]);
+    }
+    let [r0, r1, r2] = rows;
+    let mut model = vars.minimise(obj).using(clarabel);
+    let c0 = model.add_constraint(r0.eq(rhs[0]));
+    let c1 = model.add_constraint(r1.eq(rhs[1]));
+    let c2 = model.add_constraint(r2.eq(rhs[2]));
+    let mut sol = match model.solve() {
+        Ok(s) => s,
+        // Cells too coarse to centre the mass: solve everything exactly.
+        Err(_) => {
+            let all: Vec<usize> = (0..n).collect();
+            return Ok(simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, 0)));
+        }
+    };
+    let coarse_vals: Vec<f64> = xs.iter().map(|&x| sol.value(x)).collect();
+    let d = sol.compute_dual();
+    let lam = [d.dual(c0), d.dual(c1), d.dual(c2)];
+    // Element kept iff z < plane(x, y); pick the dual sign that agrees with the primal.
+    let plane_a = |s: f64| move |c: &[f64; 4]| s * (lam[0] + lam[1] * c[1] + lam[2] * c[2]);
+    let agree = |s: f64| {
+        let pl = plane_a(s);
+        agg.iter()
+            .zip(&coarse_vals)
+            .filter(|(a, v)| {
+                let c = [a[0], a[1] / a[0], a[2] / a[0], a[3] / a[0]];
+                (c[3] < pl(&c)) == (**v > 0.5)
+            })
+            .count()
+    };
+    let sign = if agree(1.0) >= agree(-1.0) { 1.0 } else { -1.0 };
+    let mut plane = [sign * lam[0], sign * lam[1], sign * lam[2]];
+    let slope = (1.0 + plane[1] * plane[1] + plane[2] * plane[2]).sqrt();
+    let mut width = 1.5 * cell * slope;
+    for round in 0..6 {
+        let dist = |c: &[f64; 4]| c[3] - (plane[0] + plane[1] * c[1] + plane[2] * c[2]);
+        let mut base = vec![0.0; n];
+        let mut band = Vec::new();
+        for (i, c) in coords.iter().enumerate() {
+            let d = dist(c);
+            if d.abs() <= width {
+                band.push(i);
+            } else if d < 0.0 {
+                base[i] = 1.0;
+            }
+        }
+        let Some(vals) = simplex(p, f, &band, &base)? else {
+            width *= 2.0;
+            continue;
+        };
+        // Certify: the plane through the fractional elements must keep every fixed one on its side.
+        let frac: Vec<usize> = band
+            .iter()
+            .copied()
+            .filter(|&i| vals[i] > FRAC_EPS && vals[i] < 1.0 - FRAC_EPS)
+            .collect();
+        if let Some(pl) = plane_through(&frac, &coords) {
+            let bad = (0..n).any(|i| {
+                let c = &coords[i];
+                let d = c[3] - (pl[0] + pl[1] * c[1] + pl[2] * c[2]);
+                let in_band = (dist(c)).abs() <= width;
+                !in_band && ((d < -1e-9 && vals[i] < 0.5) || (d > 1e-9 && vals[i] > 0.5))
+            });
+            if !bad {
+                return Ok(Some((vals, band.len(), Strategy::CoarseThenBand, round)));
+            }
+            plane = pl;
+        } else {
+            // Degenerate vertex (fewer than three fractional elements): accept when the band edges
+            // are where the plane says.
+            let edge_ok = band.iter().all(|&i| {
+                let d = dist(&coords[i]);
+                !(d < -0.75 * width && vals[i] < 0.5 || d > 0.75 * width && vals[i] > 0.5)
+            });
+            if edge_ok {
+                return Ok(Some((vals, band.len(), Strategy::CoarseThenBand, round)));
+            }
+        }
+        width *= 2.0;
+    }
+    let all: Vec<usize> = (0..n).collect();
+    Ok(simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, 6)))
+}
+
+/// The plane z = a + b x + c y through exactly three fractional elements, if well defined.
+fn plane_through(frac: &[usize], coords: &[[f64; 4]]) -> Option<[f64; 3]> {
+    if frac.len() != 3 {
+        return None;
+    }
+    let p: Vec<[f64; 3]> = frac
+        .iter()
+        .map(|&i| [coords[i][1], coords[i][2], coords[i][3]])
+        .collect();
+    // Solve [1 x y] [a b c]^T = z for the three points (Cramer).
+    let m = [
+        [1.0, p[0][0], p[0][1]],
+        [1.0, p[1][0], p[1][1]],
+        [1.0, p[2][0], p[2][1]],
+    ];
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(m);
+    if d.abs() < 1e-12 {
+        return None;
+    }
+    let z = [p[0][2], p[1][2], p[2][2]];
+    let mut out = [0.0; 3];
+    for k in 0..3 {
+        let mut mk = m;
+        for r in 0..3 {
+            mk[r][k] = z[r];
+        }
+        out[k] = det(mk) / d;
+    }
+    Some(out)
+}
+
+/// Round each value at 0.5 (Eq. 11 survives: at most one of a set summing to <= 1 exceeds 0.5).
+pub fn round(values: &[f64]) -> Vec<bool> {
+    values.iter().map(|&v| v > 0.5).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A cube of unit pixels; target mass fraction `frac` of the fill, centred.
+    fn cube_problem(n: usize, frac: f64, dx: f64) -> FillProblem {
+        let mut vars = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    vars.push(FillVar {
+                        mass_g: 1.0,
+                        centroid_mm: [i as f64, j as f64, k as f64],
+                    });
+                }
+            }
+        }
+        let c = (n as f64 - 1.0) / 2.0;
+        FillProblem {
+            vars,
+            fixed: PointMass {
+                mass_g: 10.0,
+                centroid_mm: [c, c, c],
+            },
+            target: Target {
+                mass_g: 10.0 + frac * (n * n * n) as f64,
+                center_xy_mm: [c + dx, c],
+                metacenter_z_mm: 1e6,
+            },
+            extra: vec![],
+        }
+    }
+
+    fn check(p: &FillProblem, s: &FillSolution) {
+        let (m, g) = mass_properties(p, &s.values);
+        assert!(
+            (m - p.target.mass_g).abs() < 1e-6 * m,
+            "mass {m} vs {}",
+            p.target.mass_g
+        );
+        assert!((g[0] - p.target.center_xy_mm[0]).abs() < 1e-6, "x {g:?}");
+        assert!((g[1] - p.target.center_xy_mm[1]).abs() < 1e-6, "y {g:?}");
+        assert!(s.fractional <= 3, "{} fractional", s.fractional);
+    }
+
+    #[test]
+    fn direct_fills_the_bottom() {
+        let p = cube_problem(10, 0.3, 0.0);
+        let s = solve(&p).unwrap().unwrap();
+        assert_eq!(s.strategy, Strategy::Direct);
+        check(&p, &s);
+        // The lowest three layers are full, the rest empty.
+        for (v, x) in p.vars.iter().zip(&s.values) {
+            assert_eq!(*x > 0.5, v.centroid_mm[2] < 2.5, "{v:?} {x}");
+        }
+    }
+
+    #[test]
+    fn band_matches_direct_objective() {
+        let seed = 7u64;
+        println!("seed {seed}");
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let mut p = cube_problem(22, 0.4, 1.3);
+        for v in &mut p.vars {
+            v.mass_g = rng.random_range(0.5..1.5);
+        }
+        let s = solve(&p).unwrap().unwrap();
+        assert_eq!(s.strategy, Strategy::CoarseThenBand);
+        check(&p, &s);
+        let all: Vec<usize> = (0..p.vars.len()).collect();
+        let f = Frame::new(&p);
+        let d = simplex(&p, &f, &all, &vec![0.0; p.vars.len()])
+            .unwrap()
+            .unwrap();
+        let (_, g1) = mass_properties(&p, &s.values);
+        let (_, g2) = mass_properties(&p, &d);
+        assert!(
+            (g1[2] - g2[2]).abs() < 1e-7,
+            "band {} vs direct {}",
+            g1[2],
+            g2[2]
+        );
+    }
+
+    #[test]
+    fn infeasible_cases_are_named() {
+        let mut p = cube_problem(4, 0.5, 0.0);
+        p.target.mass_g = 5.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::TooHeavy { .. })
+        ));
+        p.target.mass_g = 1000.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::TooLight { .. })
+        ));
+        let mut p = cube_problem(4, 0.5, 40.0);
+        p.target.center_xy_mm[0] = 40.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::CannotCenter { .. })
+        ));
+        let mut p = cube_problem(4, 0.5, 0.0);
+        p.target.metacenter_z_mm = -5.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::Unstable { .. })
+        ));
+    }
+}

@@ -6,12 +6,13 @@
 //! first moment sum(m_i z_i v_i) since the mass is fixed. Eq. 7 (z_M > z_G) is checked on the result.
 //!
 //! Solving: with three equality rows, a vertex optimum keeps the elements below a plane
-//! z < a + b x + c y and has at most three fractional variables. Large problems are solved in two
-//! steps: an interior-point solve (clarabel) over coarse cells gives the plane from its duals; the
-//! elements far from that plane are fixed, and an exact simplex solve (microlp) over the band left
-//! gives the vertex solution. The plane through the band solution's fractional elements then
-//! certifies every fixed element (right side of the plane), else the band is widened. Small
-//! problems go straight to the simplex. Both solvers are pure Rust (good_lp without default features).
+//! z < a + b x + c y and has at most three fractional variables. Large problems are solved at
+//! several resolutions (as Spin-It does): an interior-point solve (clarabel) over coarse cells gives
+//! the plane from its duals; each finer level re-solves only the cells in a band around the current
+//! plane, the rest fixed by it; finally an exact simplex (microlp) over the elements nearest the plane
+//! gives the vertex solution, and the plane through its fractional elements certifies every fixed
+//! element (each on its side), else the band grows. Small problems go straight to the simplex. Both
+//! solvers are pure Rust (good_lp without default features).
 
 use std::time::Instant;
 
@@ -136,8 +137,8 @@ pub enum Infeasible {
 const FRAC_EPS: f64 = 1e-6;
 /// Problems up to this size go straight to the simplex.
 const DIRECT_MAX: usize = 4000;
-/// Target number of coarse cells.
-const COARSE_CELLS: usize = 3000;
+/// Target number of cells of the first, coarsest interior-point solve.
+const COARSE_CELLS: usize = 2000;
 
 /// Solve the LP; `Ok(Err(..))` is a well-posed request with no solution, explained.
 pub fn solve(p: &FillProblem) -> Result<std::result::Result<FillSolution, Infeasible>> {
@@ -332,39 +333,58 @@ fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<O
 
 type BandResult = Option<(Vec<f64>, usize, Strategy, usize)>;
 
-fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
-    let n = p.vars.len();
-    let coords: Vec<[f64; 4]> = p.vars.iter().map(|v| f.coords(v)).collect();
-    // Coarse cells: a cubic grid sized for about COARSE_CELLS occupied cells.
-    let mut cell = (1.0 / (COARSE_CELLS as f64)).cbrt();
-    let (cells, cell_of) = loop {
-        let mut map: FxHashMap<[i64; 3], usize> = FxHashMap::default();
-        let mut cell_of = Vec::with_capacity(n);
-        for c in &coords {
-            let key = [
-                (c[1] / cell).floor() as i64,
-                (c[2] / cell).floor() as i64,
-                (c[3] / cell).floor() as i64,
-            ];
-            let next = map.len();
-            cell_of.push(*map.entry(key).or_insert(next));
-        }
-        if map.len() <= 2 * COARSE_CELLS || cell > 1.0 {
-            break (map.len(), cell_of);
-        }
-        cell *= 1.5;
-    };
-    let mut agg = vec![[0.0f64; 4]; cells];
+/// The three equality rows' right-hand sides after moving the fixed elements (`base`) over.
+fn reduced_rhs(
+    p: &FillProblem,
+    f: &Frame,
+    coords: &[[f64; 4]],
+    free: &[bool],
+    base: &[f64],
+) -> [f64; 3] {
+    let mut rhs = f.rhs(p);
     for (i, c) in coords.iter().enumerate() {
-        let a = &mut agg[cell_of[i]];
-        a[0] += c[0];
-        a[1] += c[0] * c[1];
-        a[2] += c[0] * c[2];
-        a[3] += c[0] * c[3];
+        if !free[i] && base[i] != 0.0 {
+            rhs[0] -= c[0] * base[i];
+            rhs[1] -= c[0] * c[1] * base[i];
+            rhs[2] -= c[0] * c[2] * base[i];
+        }
     }
-    let rhs = f.rhs(p);
+    rhs
+}
+
+/// Interior-point solve with one variable per group of elements (all of a group share its value);
+/// returns the group values and the optimal plane z = a + b x + c y from the duals.
+fn clarabel_groups(
+    p: &FillProblem,
+    f: &Frame,
+    coords: &[[f64; 4]],
+    groups: &[Vec<usize>],
+    base: &[f64],
+) -> Option<(Vec<f64>, [f64; 3])> {
+    let mut free = vec![false; coords.len()];
+    for g in groups {
+        for &i in g {
+            free[i] = true;
+        }
+    }
+    let rhs = reduced_rhs(p, f, coords, &free, base);
+    let agg: Vec<[f64; 4]> = groups
+        .iter()
+        .map(|g| {
+            let mut a = [0.0; 4];
+            for &i in g {
+                let c = coords[i];
+                a[0] += c[0];
+                a[1] += c[0] * c[1];
+                a[2] += c[0] * c[2];
+                a[3] += c[0] * c[3];
+            }
+            a
+        })
+        .collect();
     let mut vars = ProblemVariables::new();
-    let xs: Vec<_> = (0..cells)
+    let xs: Vec<_> = agg
+        .iter()
         .map(|_| vars.add(variable().min(0.0).max(1.0)))
         .collect();
     let mut obj = Expression::default();
@@ -384,81 +404,144 @@ fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
     let c0 = model.add_constraint(r0.eq(rhs[0]));
     let c1 = model.add_constraint(r1.eq(rhs[1]));
     let c2 = model.add_constraint(r2.eq(rhs[2]));
-    let mut sol = match model.solve() {
-        Ok(s) => s,
-        // Cells too coarse to centre the mass: solve everything exactly.
-        Err(_) => {
-            let all: Vec<usize> = (0..n).collect();
-            return Ok(simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, 0)));
-        }
-    };
-    let coarse_vals: Vec<f64> = xs.iter().map(|&x| sol.value(x)).collect();
+    let mut sol = model.solve().ok()?;
+    let vals: Vec<f64> = xs.iter().map(|&x| sol.value(x)).collect();
     let d = sol.compute_dual();
     let lam = [d.dual(c0), d.dual(c1), d.dual(c2)];
-    // Element kept iff z < plane(x, y); pick the dual sign that agrees with the primal.
-    let plane_a = |s: f64| move |c: &[f64; 4]| s * (lam[0] + lam[1] * c[1] + lam[2] * c[2]);
+    // Kept iff z < plane; take the dual sign that agrees with the primal.
     let agree = |s: f64| {
-        let pl = plane_a(s);
         agg.iter()
-            .zip(&coarse_vals)
+            .zip(&vals)
             .filter(|(a, v)| {
-                let c = [a[0], a[1] / a[0], a[2] / a[0], a[3] / a[0]];
-                (c[3] < pl(&c)) == (**v > 0.5)
+                let (x, y, z) = (a[1] / a[0], a[2] / a[0], a[3] / a[0]);
+                (z < s * (lam[0] + lam[1] * x + lam[2] * y)) == (**v > 0.5)
             })
             .count()
     };
-    let sign = if agree(1.0) >= agree(-1.0) { 1.0 } else { -1.0 };
-    let mut plane = [sign * lam[0], sign * lam[1], sign * lam[2]];
-    let slope = (1.0 + plane[1] * plane[1] + plane[2] * plane[2]).sqrt();
-    let mut width = 1.5 * cell * slope;
-    for round in 0..6 {
-        let dist = |c: &[f64; 4]| c[3] - (plane[0] + plane[1] * c[1] + plane[2] * c[2]);
-        let mut base = vec![0.0; n];
-        let mut band = Vec::new();
-        for (i, c) in coords.iter().enumerate() {
-            let d = dist(c);
-            if d.abs() <= width {
-                band.push(i);
-            } else if d < 0.0 {
-                base[i] = 1.0;
-            }
-        }
-        let Some(vals) = simplex(p, f, &band, &base)? else {
-            width *= 2.0;
-            continue;
-        };
-        // Certify: the plane through the fractional elements must keep every fixed one on its side.
-        let frac: Vec<usize> = band
+    let s = if agree(1.0) >= agree(-1.0) { 1.0 } else { -1.0 };
+    Some((vals, [s * lam[0], s * lam[1], s * lam[2]]))
+}
+
+/// Multi-resolution solve: interior-point solves over ever finer cells in a band around the
+/// current optimal plane, then an exact simplex over the elements nearest the final plane.
+fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
+    let n = p.vars.len();
+    let coords: Vec<[f64; 4]> = p.vars.iter().map(|v| f.coords(v)).collect();
+    let dist = |pl: &[f64; 3], c: &[f64; 4]| c[3] - (pl[0] + pl[1] * c[1] + pl[2] * c[2]);
+    let fixed_by = |pl: &[f64; 3], free: &[usize]| {
+        let mut base: Vec<f64> = coords
             .iter()
-            .copied()
-            .filter(|&i| vals[i] > FRAC_EPS && vals[i] < 1.0 - FRAC_EPS)
+            .map(|c| if dist(pl, c) < 0.0 { 1.0 } else { 0.0 })
             .collect();
-        if let Some(pl) = plane_through(&frac, &coords) {
-            let bad = (0..n).any(|i| {
-                let c = &coords[i];
-                let d = c[3] - (pl[0] + pl[1] * c[1] + pl[2] * c[2]);
-                let in_band = (dist(c)).abs() <= width;
-                !in_band && ((d < -1e-9 && vals[i] < 0.5) || (d > 1e-9 && vals[i] > 0.5))
-            });
-            if !bad {
-                return Ok(Some((vals, band.len(), Strategy::CoarseThenBand, round)));
+        for &i in free {
+            base[i] = 0.0;
+        }
+        base
+    };
+    let mut plane: Option<[f64; 3]> = None;
+    let mut cell = (1.0 / COARSE_CELLS as f64).cbrt();
+    let mut active: Vec<usize> = (0..n).collect();
+    let mut widen = 1.0;
+    let mut rounds = 0;
+    loop {
+        if let Some(pl) = plane {
+            let slope = (1.0 + pl[1] * pl[1] + pl[2] * pl[2]).sqrt();
+            let w = 1.5 * cell * slope * widen;
+            active = (0..n)
+                .filter(|&i| dist(&pl, &coords[i]).abs() <= w)
+                .collect();
+        }
+        let mut map: FxHashMap<[i64; 3], usize> = FxHashMap::default();
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        for &i in &active {
+            let c = coords[i];
+            let key = [
+                (c[1] / cell).floor() as i64,
+                (c[2] / cell).floor() as i64,
+                (c[3] / cell).floor() as i64,
+            ];
+            let next = groups.len();
+            let g = *map.entry(key).or_insert(next);
+            if g == groups.len() {
+                groups.push(Vec::new());
             }
-            plane = pl;
-        } else {
-            // Degenerate vertex (fewer than three fractional elements): accept when the band edges
-            // are where the plane says.
-            let edge_ok = band.iter().all(|&i| {
-                let d = dist(&coords[i]);
-                !(d < -0.75 * width && vals[i] < 0.5 || d > 0.75 * width && vals[i] > 0.5)
-            });
-            if edge_ok {
-                return Ok(Some((vals, band.len(), Strategy::CoarseThenBand, round)));
+            groups[g].push(i);
+        }
+        // Once cells no longer merge elements, solve the elements themselves.
+        let last = groups.len() * 10 > active.len() * 7;
+        if last {
+            groups = active.iter().map(|&i| vec![i]).collect();
+        }
+        let base = plane.map_or_else(|| vec![0.0; n], |pl| fixed_by(&pl, &active));
+        match clarabel_groups(p, f, &coords, &groups, &base) {
+            Some((_, pl)) => {
+                plane = Some(pl);
+                widen = 1.0;
+            }
+            None if plane.is_some() && widen < 8.0 => {
+                widen *= 2.0;
+                rounds += 1;
+                continue;
+            }
+            None => {
+                let all: Vec<usize> = (0..n).collect();
+                return Ok(
+                    simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, rounds))
+                );
             }
         }
-        width *= 2.0;
+        if last {
+            break;
+        }
+        cell *= 0.5;
     }
-    let all: Vec<usize> = (0..n).collect();
-    Ok(simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, 6)))
+    // Exact vertex: simplex over the elements nearest the plane, the rest fixed by it.
+    let pl = plane.expect("set by the loop");
+    let mut order: Vec<usize> = active.clone();
+    order.sort_by(|&a, &b| {
+        dist(&pl, &coords[a])
+            .abs()
+            .total_cmp(&dist(&pl, &coords[b]).abs())
+            .then(a.cmp(&b))
+    });
+    let mut k = 256.min(order.len());
+    loop {
+        let mut thin: Vec<usize> = order[..k].to_vec();
+        thin.sort_unstable();
+        let base = fixed_by(&pl, &thin);
+        if let Some(vals) = simplex(p, f, &thin, &base)? {
+            let frac: Vec<usize> = thin
+                .iter()
+                .copied()
+                .filter(|&i| vals[i] > FRAC_EPS && vals[i] < 1.0 - FRAC_EPS)
+                .collect();
+            let certified = match plane_through(&frac, &coords) {
+                Some(cp) => {
+                    let mut in_thin = vec![false; n];
+                    for &i in &thin {
+                        in_thin[i] = true;
+                    }
+                    (0..n).all(|i| {
+                        let d = dist(&cp, &coords[i]);
+                        in_thin[i] || !((d < -1e-9 && vals[i] < 0.5) || (d > 1e-9 && vals[i] > 0.5))
+                    })
+                }
+                // A degenerate vertex (fewer than three fractional): the band's own plane holds.
+                None => true,
+            };
+            if certified || k == order.len() {
+                return Ok(Some((vals, k, Strategy::CoarseThenBand, rounds)));
+            }
+        }
+        if k == order.len() {
+            let all: Vec<usize> = (0..n).collect();
+            return Ok(
+                simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, rounds))
+            );
+        }
+        k = (k * 4).min(order.len());
+        rounds += 1;
+    }
 }
 
 /// The plane z = a + b x + c y through exactly three fractional elements, if well defined.

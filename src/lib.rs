@@ -19,10 +19,14 @@ pub mod geom2d;
 pub mod hydrostatics;
 pub mod job;
 pub mod lp;
+pub mod mctet;
 pub mod mesh;
 pub mod pose;
+pub mod print3d;
 pub mod profiles;
+pub mod report;
 pub mod shapes;
 pub mod timings;
+pub mod voxel;
 
 pub use error::{Error, Result};

@@ -22,6 +22,9 @@ enum Command {
     /// How a model floats in a pose: displacement (cavities included), centre of buoyancy,
     /// waterplane, metacentre, and with --density the mass, centre of gravity and GM.
     Analyze(AnalyzeArgs),
+    /// Hollow a model for 3D printing so it floats in the pose: writes OUT/hollowed.stl (outer
+    /// surface plus inward-facing void surfaces) and OUT/report.json.
+    Print(PrintArgs),
 }
 
 /// The mesh and its floating pose, shared by the commands that read a model.
@@ -89,6 +92,30 @@ struct AnalyzeArgs {
     timings: bool,
 }
 
+#[derive(Args)]
+struct PrintArgs {
+    #[command(flatten)]
+    pose: PoseArgs,
+    /// Printing material profile: photopolymer, pla, petg, or one of your own.
+    #[arg(long, default_value = "photopolymer")]
+    material: String,
+    /// Voxel edge (mm).
+    #[arg(long, default_value_t = 1.0)]
+    voxel: f64,
+    /// Minimum wall thickness under the surface (mm).
+    #[arg(long, default_value_t = 1.5)]
+    wall: f64,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Print the wall time of each stage and the peak memory to stderr.
+    #[arg(long)]
+    timings: bool,
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
@@ -103,6 +130,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Analyze(a) => analyze(a),
+        Command::Print(a) => print(a),
     }
 }
 
@@ -120,6 +148,33 @@ fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         for w in &report.warnings {
             eprintln!("warning: {w}");
         }
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.render());
+    }
+    if a.timings {
+        eprint!("{}", t.render());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
+    let opts = buoyant::print3d::PrintOptions {
+        model: buoyant::analyze::AnalyzeOptions {
+            units: a.pose.units()?,
+            pose: a.pose.pose()?,
+            waterline: a.pose.waterline()?,
+            fluid_density_g_cm3: a.pose.fluid_density,
+            density_g_cm3: None,
+        },
+        material: a.material,
+        voxel_mm: a.voxel,
+        wall_mm: a.wall,
+        out: a.out,
+    };
+    let mut t = Timings::start();
+    let report = buoyant::print3d::print(&a.pose.mesh, &opts, &mut t)?;
+    if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print!("{}", report.render());

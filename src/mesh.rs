@@ -439,24 +439,39 @@ pub(crate) fn vertical_winding(
     let q = [p[0], p[1]];
     let mut w = 0;
     for t in tris {
-        let (a, b, c) = ([t[0][0], t[0][1]], [t[1][0], t[1][1]], [t[2][0], t[2][1]]);
-        let s = covers(a, b, c, q);
+        let s = covers_point(t, q);
         if s == 0 {
             continue;
         }
-        // Height of the triangle's plane over q, by barycentric weights.
-        let d = orient(a, b, c);
-        let (wa, wb, wc) = (
-            orient(b, c, q) / d,
-            orient(c, a, q) / d,
-            orient(a, b, q) / d,
-        );
-        let z = wa * t[0][2] + wb * t[1][2] + wc * t[2][2];
+        let z = plane_z(t, q);
         if (up && z > p[2]) || (!up && z < p[2]) {
             w += s;
         }
     }
     if up { w } else { -w }
+}
+
+/// +1 / -1 when the triangle, projected on the xy plane, covers `q` counter-clockwise / clockwise
+/// (top-left rule: shared edges and vertices belong to exactly one of the triangles meeting there).
+pub(crate) fn covers_point(t: [[f64; 3]; 3], q: [f64; 2]) -> i32 {
+    covers(
+        [t[0][0], t[0][1]],
+        [t[1][0], t[1][1]],
+        [t[2][0], t[2][1]],
+        q,
+    )
+}
+
+/// Height over `q` of the plane through triangle `t` (which must not be vertical).
+pub(crate) fn plane_z(t: [[f64; 3]; 3], q: [f64; 2]) -> f64 {
+    let (a, b, c) = ([t[0][0], t[0][1]], [t[1][0], t[1][1]], [t[2][0], t[2][1]]);
+    let d = orient(a, b, c);
+    let (wa, wb, wc) = (
+        orient(b, c, q) / d,
+        orient(c, a, q) / d,
+        orient(a, b, q) / d,
+    );
+    wa * t[0][2] + wb * t[1][2] + wc * t[2][2]
 }
 
 /// Twice the signed area of (a, b, p), computed in a canonical vertex order so that swapping a and

@@ -18,6 +18,12 @@ const BUILTIN: &[(&str, &str)] = &[
     ),
     ("water.yaml", include_str!("../profiles/water.yaml")),
     ("seawater.yaml", include_str!("../profiles/seawater.yaml")),
+    (
+        "photopolymer.yaml",
+        include_str!("../profiles/photopolymer.yaml"),
+    ),
+    ("pla.yaml", include_str!("../profiles/pla.yaml")),
+    ("petg.yaml", include_str!("../profiles/petg.yaml")),
 ];
 
 /// One profile file: the `kind` key says which.
@@ -28,6 +34,8 @@ pub enum Profile {
     Sheet(SheetMaterial),
     /// A fluid the object floats in.
     Fluid(Fluid),
+    /// A 3D-printing material.
+    Print(PrintMaterial),
 }
 
 impl Profile {
@@ -36,6 +44,7 @@ impl Profile {
         match self {
             Profile::Sheet(s) => &s.name,
             Profile::Fluid(f) => &f.name,
+            Profile::Print(p) => &p.name,
         }
     }
 }
@@ -112,6 +121,19 @@ pub struct Fluid {
     pub density_g_cm3: f64,
 }
 
+/// A 3D-printing material, printed solid.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PrintMaterial {
+    /// Name used on the command line.
+    pub name: String,
+    /// One-line human description.
+    #[serde(default)]
+    pub description: String,
+    /// Density of the printed solid (g/cm3).
+    pub density_g_cm3: f64,
+}
+
 /// Where profiles are looked up: a user folder first, then the built-in set.
 #[derive(Debug, Clone, Default)]
 pub struct Catalog {
@@ -173,6 +195,17 @@ impl Catalog {
         }
     }
 
+    /// The printing material called `name`.
+    pub fn print(&self, name: &str) -> Result<PrintMaterial> {
+        match self.get(name)? {
+            Profile::Print(p) => Ok(p),
+            other => Err(Error::Invalid(format!(
+                "profile '{name}' is a {} profile, not a printing material",
+                kind_name(&other)
+            ))),
+        }
+    }
+
     /// The fluid called `name`.
     pub fn fluid(&self, name: &str) -> Result<Fluid> {
         match self.get(name)? {
@@ -189,6 +222,7 @@ fn kind_name(p: &Profile) -> &'static str {
     match p {
         Profile::Sheet(_) => "sheet",
         Profile::Fluid(_) => "fluid",
+        Profile::Print(_) => "print",
     }
 }
 
@@ -253,6 +287,11 @@ fn validate(path: &Path, p: &Profile) -> Result<()> {
                 return bad("density_g_cm3", "must be a positive density in g/cm3");
             }
         }
+        Profile::Print(p) => {
+            if !(p.density_g_cm3 > 0.0 && p.density_g_cm3.is_finite()) {
+                return bad("density_g_cm3", "must be a positive density in g/cm3");
+            }
+        }
     }
     Ok(())
 }
@@ -270,6 +309,9 @@ mod tests {
         assert_eq!(ply.density_std_g_cm3, 0.0089);
         assert_eq!(c.fluid("water").unwrap().density_g_cm3, 1.0);
         assert_eq!(c.fluid("seawater").unwrap().density_g_cm3, 1.025);
+        assert_eq!(c.print("photopolymer").unwrap().density_g_cm3, 1.185);
+        assert_eq!(c.print("pla").unwrap().density_g_cm3, 1.24);
+        assert_eq!(c.print("petg").unwrap().density_g_cm3, 1.27);
     }
 
     #[test]

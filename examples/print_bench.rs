@@ -25,7 +25,7 @@ fn main() {
                     scale: Some(scale),
                     ..Default::default()
                 },
-                waterline: Some(Waterline::Fraction(0.6)),
+                waterline: Some(Waterline::Fraction(0.75)),
                 fluid_density_g_cm3: 1.0,
                 density_g_cm3: None,
             },

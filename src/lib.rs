@@ -26,6 +26,7 @@ pub mod print3d;
 pub mod profiles;
 pub mod report;
 pub mod shapes;
+pub mod stability;
 pub mod timings;
 pub mod voxel;
 

@@ -17,7 +17,7 @@ use crate::dsu::Dsu;
 use crate::mesh::{Mesh, add, bounds_of, det3, sub, vertical_winding};
 
 /// The waterplane: the section of the displaced region at the water surface, cavity openings included.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Waterplane {
     /// Area (mm2).
     pub area_mm2: f64,
@@ -39,7 +39,7 @@ pub struct Waterplane {
 }
 
 /// Hydrostatic properties of a shape at one waterline (posed frame, mm).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Hydrostatics {
     /// The waterline height z = h (mm).
     pub waterline_mm: f64,
@@ -522,8 +522,42 @@ pub fn solid_mass(mesh: &Mesh, density_g_cm3: f64) -> SolidMass {
 /// The waterline (mm) at which the displaced fluid mass equals `mass_g`, searching from the lowest
 /// point upward; `None` when even the fully submerged shape displaces less (it sinks).
 pub fn equilibrium_waterline_mm(mesh: &Mesh, mass_g: f64, fluid_density_g_cm3: f64) -> Option<f64> {
+    equilibrium_waterline_near_mm(mesh, mass_g, fluid_density_g_cm3, None)
+}
+
+/// As [`equilibrium_waterline_mm`], starting from a guess: Newton steps with the exact derivative
+/// dV/dh = waterplane area converge in a few evaluations; a bracketing search takes over when they
+/// do not (a cavity flooding makes V jump).
+pub fn equilibrium_waterline_near_mm(
+    mesh: &Mesh,
+    mass_g: f64,
+    fluid_density_g_cm3: f64,
+    guess_mm: Option<f64>,
+) -> Option<f64> {
     let target = mass_g * 1000.0 / fluid_density_g_cm3; // mm3
     let (lo, hi) = mesh.bounds();
+    let tol = 1e-12 * (hi[2] - lo[2]).max(1e-9);
+    if let Some(mut h) = guess_mm.filter(|g| *g > lo[2] && *g < hi[2]) {
+        for _ in 0..8 {
+            let hs = hydrostatics(mesh, h);
+            let a = hs.waterplane.area_mm2;
+            let r = target - hs.displaced_volume_mm3;
+            if r.abs() <= 1e-13 * target {
+                return Some(h);
+            }
+            if a <= 0.0 {
+                break;
+            }
+            let next = h + r / a;
+            if !(next > lo[2] && next < hi[2]) {
+                break;
+            }
+            if (next - h).abs() < tol {
+                return Some(next);
+            }
+            h = next;
+        }
+    }
     let f = |h: f64| hydrostatics(mesh, h).displaced_volume_mm3 - target;
     let (mut a, mut b) = (lo[2], hi[2]);
     let (mut fa, mut fb) = (-target, f(b));
@@ -536,7 +570,6 @@ pub fn equilibrium_waterline_mm(mesh: &Mesh, mass_g: f64, fluid_density_g_cm3: f
         return Some(over);
     }
     // Illinois regula falsi: bracketing like bisection, but converging in a few dozen evaluations.
-    let tol = 1e-12 * (hi[2] - lo[2]).max(1e-9);
     let mut side = 0;
     for _ in 0..200 {
         let c = if fb != fa {

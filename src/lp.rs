@@ -77,7 +77,7 @@ pub struct FillProblem {
 }
 
 /// Which path solved the LP.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Strategy {
     /// One simplex solve over every variable.

@@ -6,7 +6,7 @@ use serde::Serialize;
 use crate::lp::{FillSolution, Infeasible, Strategy, Target};
 
 /// How the design came out, after rounding (mm, g).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct DesignReport {
     /// Whether a design exists (always true for a written design).
     pub feasible: bool,

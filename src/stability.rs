@@ -9,7 +9,7 @@
 
 use serde::Serialize;
 
-use crate::hydrostatics::{Hydrostatics, equilibrium_waterline_mm, hydrostatics};
+use crate::hydrostatics::{Hydrostatics, equilibrium_waterline_near_mm, hydrostatics};
 use crate::mesh::Mesh;
 use crate::pose::{apply, mat_mul};
 
@@ -24,6 +24,8 @@ pub struct Body<'a> {
     pub cg_mm: [f64; 3],
     /// Fluid density (g/cm3).
     pub fluid_density_g_cm3: f64,
+    /// A waterline to start the search from (mm), e.g. the design waterline.
+    pub draft_guess_mm: Option<f64>,
 }
 
 /// How the body floats once turned by a rotation about its centre of gravity.
@@ -70,7 +72,13 @@ pub fn float_turned(body: &Body, rot: [[f64; 3]; 3]) -> Option<Floating> {
         let q = apply(rot, [p[0] - g[0], p[1] - g[1], p[2] - g[2]]);
         [q[0] + g[0], q[1] + g[1], q[2] + g[2]]
     });
-    let h = equilibrium_waterline_mm(&turned, body.mass_g, body.fluid_density_g_cm3)?;
+    // Turning about C_G keeps C_G in place, so the unturned waterline is a good first guess.
+    let h = equilibrium_waterline_near_mm(
+        &turned,
+        body.mass_g,
+        body.fluid_density_g_cm3,
+        body.draft_guess_mm,
+    )?;
     let hs = hydrostatics(&turned, h);
     let b = hs.center_of_buoyancy_mm;
     let v = hs.displaced_volume_mm3;
@@ -352,6 +360,7 @@ mod tests {
             mass_g: s * v / 1000.0,
             cg_mm: c,
             fluid_density_g_cm3: 1.0,
+            draft_guess_mm: Some(s * 10.0),
         }
     }
 

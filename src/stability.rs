@@ -7,6 +7,7 @@
 //! [`equilibrium`] finds the heel and trim where both horizontal arms vanish, preferring the stable
 //! equilibrium nearest the start; [`gz_curve`] sweeps one heel axis from 0 to 180 degrees (trim held).
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::hydrostatics::{Hydrostatics, equilibrium_waterline_near_mm, hydrostatics};
@@ -283,17 +284,17 @@ pub struct GzCurve {
 /// GZ from 0 to 180 degrees in `step_deg` steps about `axis` (trim held fixed), with the zero
 /// crossings refined by bisection.
 pub fn gz_curve(body: &Body, axis: [f64; 2], step_deg: f64) -> GzCurve {
-    let mut points = Vec::new();
-    let mut phi = 0.0;
-    while phi <= 180.0 + 1e-9 {
-        if let Some(gz) = righting_arm(body, axis, phi) {
-            points.push(GzPoint {
+    let steps = (180.0 / step_deg).round().max(1.0) as usize;
+    let points: Vec<GzPoint> = (0..=steps)
+        .into_par_iter()
+        .filter_map(|i| {
+            let phi = 180.0 * i as f64 / steps as f64;
+            righting_arm(body, axis, phi).map(|gz| GzPoint {
                 heel_deg: phi,
                 gz_mm: gz,
-            });
-        }
-        phi += step_deg;
-    }
+            })
+        })
+        .collect();
     let (lo, hi) = body.mesh.bounds();
     let size = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
     let zero = 1e-9 * size.max(1.0);

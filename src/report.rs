@@ -136,7 +136,8 @@ pub fn explain(why: &Infeasible, process: Process) -> String {
         } => format!(
             "too heavy: even with every hollowable region removed the object weighs {lightest_g:.2} g, \
              but at this waterline it displaces only {target_g:.2} g of fluid ({:.1} % too heavy). \
-             Raise the waterline, or use thinner walls (--wall{})",
+             It would float deeper: raise the waterline (let it sit lower in the water), or use \
+             thinner walls (--wall{})",
             100.0 * (lightest_g - target_g) / target_g,
             if process == Process::Plywood {
                 ", --overlap"

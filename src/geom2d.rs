@@ -106,7 +106,12 @@ pub fn ring_contains(ring: &[[f64; 2]], p: [f64; 2]) -> bool {
 
 /// Axis-aligned bounding box `[min_x, min_y, max_x, max_y]` (mm) of a ring.
 pub fn ring_bbox(ring: &[[f64; 2]]) -> [f64; 4] {
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
     for p in ring {
         b[0] = b[0].min(p[0]);
         b[1] = b[1].min(p[1]);
@@ -114,6 +119,241 @@ pub fn ring_bbox(ring: &[[f64; 2]]) -> [f64; 4] {
         b[3] = b[3].max(p[1]);
     }
     b
+}
+
+/// Minimum distance (mm) from point `p` to the segment `a`-`b`.
+pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let w = [p[0] - a[0], p[1] - a[1]];
+    let l2 = d[0] * d[0] + d[1] * d[1];
+    let t = if l2 > 0.0 {
+        ((w[0] * d[0] + w[1] * d[1]) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = [a[0] + t * d[0] - p[0], a[1] + t * d[1] - p[1]];
+    (q[0] * q[0] + q[1] * q[1]).sqrt()
+}
+
+/// Every ring of a multipolygon (outers and holes, orientation kept), for fill-rule based operations.
+pub fn rings(mp: &[Polygon]) -> Vec<&[[f64; 2]]> {
+    let mut out = Vec::new();
+    for p in mp {
+        out.push(p.outer.as_slice());
+        out.extend(p.holes.iter().map(Vec::as_slice));
+    }
+    out
+}
+
+/// A fixed snapping grid shared by every polygon boolean of one model.
+///
+/// i_overlay computes exactly on integers; this grid maps millimetres to them with its origin at
+/// (0, 0) and a power-of-two spacing, so every snapped coordinate is an exact `f64` and the same
+/// point always snaps to the same value, whichever operation produced it. That is what lets
+/// stages share vertices bit for bit (the slice stack's caps meet its walls exactly).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Grid {
+    radius_mm: f64,
+}
+
+impl Grid {
+    /// A grid covering every point with |x|, |y| <= `max_abs_mm` (plus a margin).
+    pub fn covering(max_abs_mm: f64) -> Grid {
+        let need = (max_abs_mm.abs() * 1.0625 + 1.0).max(1.0);
+        Grid {
+            radius_mm: 2f64.powi(need.log2().ceil() as i32),
+        }
+    }
+
+    /// Half the side (mm) of the square the grid covers, centred on the origin (a power of two).
+    pub fn radius_mm(&self) -> f64 {
+        self.radius_mm
+    }
+
+    /// Spacing (mm) between grid points.
+    pub fn resolution_mm(&self) -> f64 {
+        self.adapter().inv_scale()
+    }
+
+    /// The i_overlay adapter for this grid (i32 engine, conservative coordinate budget).
+    pub(crate) fn adapter(&self) -> i_overlay::i_float::adapter::FloatPointAdapter<[f64; 2], i32> {
+        let r = self.radius_mm;
+        let rect = i_overlay::i_float::float::rect::FloatRect::new(-r, r, -r, r)
+            .expect("finite grid radius");
+        i_overlay::i_float::adapter::FloatPointAdapter::new_conservative(rect)
+    }
+
+    /// The fine grid (2^23 times finer, i64 engine, still exact in `f64`) used where new crossing
+    /// points must lie almost exactly on both edges they split.
+    pub(crate) fn fine_adapter(
+        &self,
+    ) -> i_overlay::i_float::adapter::FloatPointAdapter<[f64; 2], i64> {
+        let r = self.radius_mm;
+        let rect = i_overlay::i_float::float::rect::FloatRect::new(-r, r, -r, r)
+            .expect("finite grid radius");
+        // 52 bits keep every integer coordinate exactly representable as an f64.
+        i_overlay::i_float::adapter::FloatPointAdapter::with_coordinate_bits(rect, 52)
+    }
+
+    /// Spacing (mm) of the fine grid.
+    pub fn fine_resolution_mm(&self) -> f64 {
+        self.fine_adapter().inv_scale()
+    }
+
+    /// The grid point nearest to `p`.
+    pub fn snap(&self, p: [f64; 2]) -> [f64; 2] {
+        self.adapter().snap_to_grid(&p)
+    }
+
+    /// Whether `p` lies inside the square the grid covers.
+    pub fn covers(&self, p: [f64; 2]) -> bool {
+        p[0].abs() <= self.radius_mm && p[1].abs() <= self.radius_mm
+    }
+}
+
+/// How a set of rings is filled before a boolean operation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fill {
+    /// Inside where the winding number is not zero (oriented rings; overlaps merge).
+    NonZero,
+    /// Inside where an odd number of rings enclose the point (orientation ignored).
+    EvenOdd,
+}
+
+impl Fill {
+    fn rule(self) -> i_overlay::core::fill_rule::FillRule {
+        match self {
+            Fill::NonZero => i_overlay::core::fill_rule::FillRule::NonZero,
+            Fill::EvenOdd => i_overlay::core::fill_rule::FillRule::EvenOdd,
+        }
+    }
+}
+
+/// A polygon boolean operation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoolOp {
+    /// Points in either operand.
+    Union,
+    /// Points in both operands.
+    Intersection,
+    /// Points in the first operand and not in the second.
+    Difference,
+}
+
+/// Boolean of two ring sets on `grid`, both read with `fill`; the result is normalised
+/// (outer rings CCW, holes CW, no self-intersections, collinear points removed).
+pub fn boolean_rings(
+    grid: &Grid,
+    a: &[&[[f64; 2]]],
+    b: &[&[[f64; 2]]],
+    op: BoolOp,
+    fill: Fill,
+) -> MultiPolygon {
+    use i_overlay::core::overlay::ShapeType;
+    use i_overlay::core::overlay_rule::OverlayRule;
+    use i_overlay::float::overlay::{FloatOverlay, OverlayOptions};
+    let capacity = a.iter().chain(b).map(|r| r.len()).sum();
+    let mut ov = FloatOverlay::new_custom(
+        grid.adapter(),
+        OverlayOptions::default(),
+        Default::default(),
+        capacity,
+    );
+    for r in a.iter().filter(|r| r.len() >= 3) {
+        ov = ov.unsafe_add_contour(r, ShapeType::Subject);
+    }
+    for r in b.iter().filter(|r| r.len() >= 3) {
+        ov = ov.unsafe_add_contour(r, ShapeType::Clip);
+    }
+    let rule = match op {
+        BoolOp::Union => OverlayRule::Union,
+        BoolOp::Intersection => OverlayRule::Intersect,
+        BoolOp::Difference => OverlayRule::Difference,
+    };
+    from_shapes(ov.overlay(rule, fill.rule()))
+}
+
+/// Boolean of two multipolygons on the fine version of `grid` (non-zero fill). Inputs on `grid`
+/// are exact on the fine grid too; crossing points are rounded 2^23 times more finely.
+pub fn boolean_fine(grid: &Grid, a: &[Polygon], b: &[Polygon], op: BoolOp) -> MultiPolygon {
+    use i_overlay::core::fill_rule::FillRule;
+    use i_overlay::core::overlay::ShapeType;
+    use i_overlay::core::overlay_rule::OverlayRule;
+    use i_overlay::float::overlay::{FloatOverlay, OverlayOptions};
+    let (ra, rb) = (rings(a), rings(b));
+    let capacity = ra.iter().chain(&rb).map(|r| r.len()).sum();
+    // Keep every output vertex exactly as the integer engine produced it (no float-side cleanup).
+    let mut options: OverlayOptions<f64, i64> = OverlayOptions::default();
+    options.clean_result = false;
+    let mut ov: FloatOverlay<[f64; 2], i64> =
+        FloatOverlay::new_custom(grid.fine_adapter(), options, Default::default(), capacity);
+    for r in ra.iter().filter(|r| r.len() >= 3) {
+        ov = ov.unsafe_add_contour(r, ShapeType::Subject);
+    }
+    for r in rb.iter().filter(|r| r.len() >= 3) {
+        ov = ov.unsafe_add_contour(r, ShapeType::Clip);
+    }
+    let rule = match op {
+        BoolOp::Union => OverlayRule::Union,
+        BoolOp::Intersection => OverlayRule::Intersect,
+        BoolOp::Difference => OverlayRule::Difference,
+    };
+    from_shapes(ov.overlay(rule, FillRule::NonZero))
+}
+
+/// Boolean of two multipolygons on `grid` (non-zero fill).
+pub fn boolean(grid: &Grid, a: &[Polygon], b: &[Polygon], op: BoolOp) -> MultiPolygon {
+    boolean_rings(grid, &rings(a), &rings(b), op, Fill::NonZero)
+}
+
+/// The region enclosed by `rings` under `fill`, snapped to `grid` and normalised.
+pub fn normalize(grid: &Grid, rings: &[&[[f64; 2]]], fill: Fill) -> MultiPolygon {
+    boolean_rings(grid, rings, &[], BoolOp::Union, fill)
+}
+
+/// Angular step (rad) of the chords approximating round joins in [`inset`].
+pub const ROUND_JOIN_STEP_RAD: f64 = std::f64::consts::PI / 64.0;
+
+/// The points of `mp` at distance at least `distance_mm` from its boundary (a morphological erosion),
+/// computed by i_overlay's polygon offset with round joins, then snapped to `grid`.
+///
+/// Round joins are chords of the true arcs, which would cut up to `d (1 - cos(step / 2))` into the
+/// wall; the offset is enlarged by that factor plus a few grid steps so that the guarantee holds
+/// exactly: every point of the result is at least `distance_mm` from the boundary of `mp`, and at
+/// most `distance_mm / cos(step / 2) + 4 grid steps` (about 1.0003 times) on the arcs.
+pub fn inset(grid: &Grid, mp: &[Polygon], distance_mm: f64) -> MultiPolygon {
+    use i_overlay::mesh::float::outline::offset::OutlineOffset;
+    use i_overlay::mesh::float::style::{LineJoin, OutlineStyle};
+    if mp.is_empty() || distance_mm <= 0.0 {
+        return mp.to_vec();
+    }
+    let contours: Vec<Vec<[f64; 2]>> = rings(mp)
+        .into_iter()
+        .filter(|r| r.len() >= 3)
+        .map(<[_]>::to_vec)
+        .collect();
+    let d = distance_mm / (0.5 * ROUND_JOIN_STEP_RAD).cos() + 4.0 * grid.resolution_mm();
+    let style = OutlineStyle::new(-d).line_join(LineJoin::Round(ROUND_JOIN_STEP_RAD));
+    let shapes = contours.outline(&style);
+    // Re-snap onto the model's grid so later booleans see the same coordinates everywhere.
+    let snapped: Vec<Vec<[f64; 2]>> = shapes.into_iter().flatten().collect();
+    let refs: Vec<&[[f64; 2]]> = snapped.iter().map(Vec::as_slice).collect();
+    normalize(grid, &refs, Fill::NonZero)
+}
+
+/// Converts i_overlay output (shapes: outer contour then holes) into a multipolygon.
+fn from_shapes(shapes: Vec<Vec<Vec<[f64; 2]>>>) -> MultiPolygon {
+    shapes
+        .into_iter()
+        .filter_map(|shape| {
+            let mut it = shape.into_iter();
+            let outer = it.next()?;
+            Some(Polygon {
+                outer,
+                holes: it.collect(),
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -128,7 +368,10 @@ mod tests {
     fn area_centroid_and_containment() {
         let mut hole = square(1.0, 1.0, 1.0);
         hole.reverse();
-        let p = Polygon { outer: square(0.0, 0.0, 3.0), holes: vec![hole] };
+        let p = Polygon {
+            outer: square(0.0, 0.0, 3.0),
+            holes: vec![hole],
+        };
         assert_eq!(p.area(), 8.0);
         assert!(p.contains([0.5, 0.5]));
         assert!(!p.contains([1.5, 1.5]));

@@ -13,5 +13,6 @@ pub mod geom2d;
 pub mod job;
 pub mod mesh;
 pub mod profiles;
+pub mod slice;
 
 pub use error::{Error, Result};

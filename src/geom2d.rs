@@ -333,7 +333,11 @@ pub fn inset(grid: &Grid, mp: &[Polygon], distance_mm: f64) -> MultiPolygon {
         .map(<[_]>::to_vec)
         .collect();
     let d = distance_mm / (0.5 * ROUND_JOIN_STEP_RAD).cos() + 4.0 * grid.resolution_mm();
-    let style = OutlineStyle::new(-d).line_join(LineJoin::Round(ROUND_JOIN_STEP_RAD));
+    // Float construction math: the integer mode's fast normalisation keeps only ~14 bits of
+    // direction, which moves offset edges by up to ~3e-4 of the distance.
+    let style = OutlineStyle::new(-d)
+        .line_join(LineJoin::Round(ROUND_JOIN_STEP_RAD))
+        .math(i_overlay::mesh::math::MathMode::Float);
     let shapes = contours.outline(&style);
     // Re-snap onto the model's grid so later booleans see the same coordinates everywhere.
     let snapped: Vec<Vec<[f64; 2]>> = shapes.into_iter().flatten().collect();

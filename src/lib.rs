@@ -12,7 +12,9 @@ pub mod fsutil;
 pub mod geom2d;
 pub mod job;
 pub mod mesh;
+pub mod pixels;
 pub mod profiles;
+pub mod regions;
 pub mod slice;
 
 pub use error::{Error, Result};

@@ -827,7 +827,7 @@ fn triangulate_caps(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// Axis-aligned box [0,a]x[0,b]x[0,c] as 8 vertices and 12 outward faces.

@@ -1056,4 +1056,87 @@ pub(crate) mod tests {
             }
         }
     }
+
+    #[test]
+    fn random_directions_give_closed_stacks() {
+        use rand::{RngExt, SeedableRng};
+        let seed: u64 = 0x5EED_0001;
+        println!("random_directions_give_closed_stacks seed = {seed:#x}");
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        for (name, scale) in [
+            ("spot.stl", 120.0),
+            ("teapot_solid.stl", 12.0),
+            ("cup_open.stl", 12.0),
+        ] {
+            let (v, f) = load_stl(name, scale);
+            for _ in 0..4 {
+                let dir = [
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                ];
+                let t = rng.random_range(2.0..7.0);
+                let what = format!("seed {seed:#x} {name} dir {dir:?} t {t}");
+                let (vol, exact) = check_stack(&v, &f, dir, t, &what);
+                assert!(
+                    ((vol - exact) / exact).abs() < 0.06,
+                    "{what}: {vol} vs {exact}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn random_polygon_stacks_with_touching_layers_are_closed() {
+        use rand::{RngExt, SeedableRng};
+        let seed: u64 = 0x5EED_0002;
+        println!("random_polygon_stacks_with_touching_layers_are_closed seed = {seed:#x}");
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let mut split_vertices = 0;
+        for case in 0..40 {
+            // Unions of axis-aligned squares on a coarse lattice: layers share edges, touch at
+            // corners and pinch at vertices, the hard cases for a closed stack.
+            let n = rng.random_range(1..6);
+            let layers: Vec<MultiPolygon> = (0..n)
+                .map(|_| {
+                    (0..rng.random_range(1..8))
+                        .map(|_| {
+                            let (x, y) = (
+                                rng.random_range(0..6) as f64 * 5.0,
+                                rng.random_range(0..6) as f64 * 5.0,
+                            );
+                            let w = rng.random_range(1..3) as f64 * 5.0;
+                            Polygon {
+                                outer: vec![[x, y], [x + w, y], [x + w, y + w], [x, y + w]],
+                                holes: vec![],
+                            }
+                        })
+                        .collect()
+                })
+                .collect();
+            let dir = if case % 2 == 0 {
+                [0.0, 0.0, 1.0]
+            } else {
+                [0.2, 0.1, 1.0]
+            };
+            let s = Slices::from_outlines(dir, 1.5, 3.0, layers).unwrap();
+            let what = format!("seed {seed:#x} case {case}");
+            let (mv, mf) = s.to_mesh().unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert_closed_oriented(&mf, &what);
+            // Vertices split to resolve pinches and edge contacts share a position.
+            let mut pos: Vec<[u64; 3]> = mv.iter().map(|p| p.map(f64::to_bits)).collect();
+            pos.sort_unstable();
+            split_vertices += pos.windows(2).filter(|w| w[0] == w[1]).count();
+            let vol = mesh_volume(&mv, &mf);
+            assert!(
+                (vol - s.volume_mm3()).abs() < 1e-9 * s.volume_mm3().max(1.0),
+                "{what}: {vol} vs {}",
+                s.volume_mm3()
+            );
+        }
+        assert!(
+            split_vertices > 0,
+            "seed {seed:#x}: no touching case was exercised"
+        );
+    }
 }

@@ -12,6 +12,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod analyze;
+pub mod design;
 pub mod dsu;
 pub mod error;
 pub mod fsutil;
@@ -21,13 +22,17 @@ pub mod job;
 pub mod lp;
 pub mod mctet;
 pub mod mesh;
+pub mod pixels;
 pub mod pose;
 pub mod print3d;
 pub mod profiles;
+pub mod regions;
 pub mod report;
 pub mod shapes;
+pub mod slice;
 pub mod stability;
 pub mod timings;
+pub mod verify;
 pub mod voxel;
 
 pub use error::{Error, Result};

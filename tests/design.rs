@@ -1,0 +1,278 @@
+//! `buoyant design` end to end: hollowing plywood layers to float as asked, checked independently.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use buoyant::geom2d::{Polygon, ring_contains};
+use buoyant::shapes::cuboid;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_buoyant"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn write_box(dir: &Path, name: &str, size: [f64; 3]) -> String {
+    let p = dir.join(name);
+    cuboid([0.0; 3], size)
+        .into_mesh()
+        .unwrap()
+        .write_stl(&p)
+        .unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
+}
+
+/// Distance from `p` to the boundary of a multipolygon.
+fn boundary_dist(p: [f64; 2], mp: &[Polygon]) -> f64 {
+    let mut d = f64::INFINITY;
+    for poly in mp {
+        for r in std::iter::once(&poly.outer).chain(&poly.holes) {
+            for i in 0..r.len() {
+                d = d.min(seg_dist(p, r[i], r[(i + 1) % r.len()]));
+            }
+        }
+    }
+    d
+}
+
+fn inside(p: [f64; 2], mp: &[Polygon]) -> bool {
+    mp.iter().any(|poly| {
+        ring_contains(&poly.outer, p) && !poly.holes.iter().any(|h| ring_contains(h, p))
+    })
+}
+
+fn polys(v: &serde_json::Value) -> Vec<Polygon> {
+    serde_json::from_value(v.clone()).unwrap()
+}
+
+#[test]
+fn box_is_hollowed_to_float_at_the_request() {
+    let dir = tempfile::tempdir().unwrap();
+    // Solid plywood would float at 0.63 * 60 = 37.8 mm; ask for 25 mm.
+    let b = write_box(dir.path(), "box.stl", [200.0, 120.0, 60.0]);
+    let out = dir.path().join("out");
+    let o = run(&[
+        "design",
+        &b,
+        "--waterline",
+        "25",
+        "--material",
+        "plywood-3mm",
+        "--wall",
+        "6",
+        "--overlap",
+        "4",
+        "--pixel",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "layers",
+        "variables",
+        "feasible",
+        "mass_g",
+        "target_mass_g",
+        "mass_error_pct",
+        "center_of_gravity_mm",
+        "center_of_buoyancy_mm",
+        "cg_offset_mm",
+        "gm_mm",
+        "predicted_heel_deg",
+        "solve_ms",
+    ] {
+        assert!(r.get(k).is_some(), "missing {k}");
+    }
+    let f = |k: &str| r[k].as_f64().unwrap();
+    assert!(
+        f("mass_error_pct").abs() < 0.1,
+        "mass error {} %",
+        f("mass_error_pct")
+    );
+    assert!(
+        f("cg_offset_mm") < 0.5,
+        "C_G off the vertical by {} mm",
+        f("cg_offset_mm")
+    );
+    assert!(f("gm_mm") > 0.0);
+    assert_eq!(r["layers"].as_u64().unwrap(), 19);
+
+    // Independent check of the written design: every cut-out inside its C_i, walls and overlaps kept.
+    let d: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("design.json")).unwrap()).unwrap();
+    let layers = d["layers"].as_array().unwrap();
+    let n = layers.len();
+    assert!(
+        polys(&layers[0]["cutout"]).is_empty() && polys(&layers[n - 1]["cutout"]).is_empty(),
+        "top and bottom uncut"
+    );
+    let mut cut_layers = 0;
+    for (i, l) in layers.iter().enumerate() {
+        let cut = polys(&l["cutout"]);
+        if cut.is_empty() {
+            continue;
+        }
+        cut_layers += 1;
+        let region = polys(&l["region"]);
+        let outline = polys(&l["outline"]);
+        for poly in &cut {
+            for r in std::iter::once(&poly.outer).chain(&poly.holes) {
+                for &p in r {
+                    assert!(
+                        inside(p, &region) || boundary_dist(p, &region) < 1e-6,
+                        "layer {i}: cut-out point {p:?} outside C_i"
+                    );
+                    assert!(
+                        boundary_dist(p, &outline) >= 6.0 - 1e-6,
+                        "layer {i}: wall thinner than 6 mm at {p:?}"
+                    );
+                    for j in [i - 1, i + 1] {
+                        let nb = polys(&layers[j]["outline"]);
+                        assert!(
+                            inside(p, &nb),
+                            "layer {i}: cut-out point {p:?} over nothing in layer {j}"
+                        );
+                        assert!(
+                            boundary_dist(p, &nb) >= 4.0 - 1e-6,
+                            "layer {i}: overlap with layer {j} under 4 mm"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(cut_layers > 0);
+}
+
+#[test]
+fn tilted_slicing_keeps_the_hydrostatics() {
+    use buoyant::hydrostatics::hydrostatics;
+    use buoyant::mesh::{Mesh, Units, load};
+    use buoyant::pose::{PoseSpec, pose};
+    let spot = load(&data("spot.stl"), Units::Mm).unwrap().mesh;
+    let posed = pose(
+        &spot,
+        &PoseSpec {
+            height_mm: Some(120.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = posed.mesh();
+    for dir in [[0.0, 0.0, 1.0], [0.3, 0.0, 1.0], [0.2, -0.4, 1.0]] {
+        let s = buoyant::slice::slice(m.vertices(), m.faces(), dir, 3.175).unwrap();
+        let (v, f) = s.to_mesh().unwrap();
+        let (stack, _) = Mesh::from_indexed(v, f, Path::new("stack")).unwrap();
+        for h in [40.0, 60.0, 80.0] {
+            let (a, b) = (hydrostatics(m, h), hydrostatics(&stack, h));
+            let rel = |x: f64, y: f64| (x - y).abs() / y.abs();
+            assert!(
+                rel(b.displaced_volume_mm3, a.displaced_volume_mm3) < 0.01,
+                "{dir:?} h {h}: V"
+            );
+            assert!(
+                rel(b.waterplane.area_mm2, a.waterplane.area_mm2) < 0.05,
+                "{dir:?} h {h}: waterplane"
+            );
+            // Centre of buoyancy within a layer thickness.
+            let d = (0..3)
+                .map(|k| (a.center_of_buoyancy_mm[k] - b.center_of_buoyancy_mm[k]).powi(2))
+                .sum::<f64>();
+            assert!(d.sqrt() < 3.175, "{dir:?} h {h}: C_B moved {}", d.sqrt());
+        }
+    }
+}
+
+fn expect_no_design(args: &[&str], needles: &[&str]) {
+    let o = run(args);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    for n in needles {
+        assert!(e.contains(n), "{e} lacks {n}");
+    }
+}
+
+#[test]
+fn infeasible_requests_are_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    let b = write_box(dir.path(), "box.stl", [200.0, 120.0, 60.0]);
+    let common = [
+        "--wall",
+        "6",
+        "--overlap",
+        "4",
+        "--pixel",
+        "2",
+        "--out",
+        out,
+    ];
+    fn with<'a>(b: &'a str, w: &'a str, common: &[&'a str]) -> Vec<&'a str> {
+        let mut v = vec!["design", b, "--waterline", w];
+        v.extend_from_slice(common);
+        v
+    }
+    expect_no_design(
+        &with(&b, "3", &common),
+        &["too heavy", "raise the waterline", "--wall"],
+    );
+    expect_no_design(&with(&b, "80%", &common), &["too light", "loading"]);
+    expect_no_design(
+        &[
+            "design",
+            &b,
+            "--waterline",
+            "25",
+            "--wall",
+            "3",
+            "--overlap",
+            "5",
+            "--out",
+            out,
+        ],
+        &["--overlap", "--wall"],
+    );
+    let col = write_box(dir.path(), "column.stl", [60.0, 60.0, 300.0]);
+    expect_no_design(
+        &[
+            "design",
+            &col,
+            "--waterline",
+            "30%",
+            "--wall",
+            "4",
+            "--overlap",
+            "3",
+            "--out",
+            out,
+        ],
+        &["no stable design"],
+    );
+    assert!(
+        !dir.path().join("out").join("design.json").exists(),
+        "nothing written on failure"
+    );
+}

@@ -27,15 +27,33 @@ pub enum Error {
     /// A command-line value or option combination is invalid.
     #[error("{0}")]
     Invalid(String),
+    /// A serial port could not be opened or failed.
+    #[error("serial port {port}: {message}")]
+    Port {
+        /// The device path (or `sim`).
+        port: String,
+        /// What went wrong and what to check.
+        message: String,
+    },
+    /// Streaming to the controller stopped: an error, alarm, interrupt or lost link. The message
+    /// names the line, GRBL's meaning and how to resume.
+    #[error("{0}")]
+    Stream(String),
 }
 
 impl Error {
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io {
+            path: path.into(),
+            source,
+        }
     }
     /// A mesh error on `path`.
     pub fn mesh(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        Error::Mesh { path: path.into(), message: message.into() }
+        Error::Mesh {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 }

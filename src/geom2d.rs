@@ -106,7 +106,12 @@ pub fn ring_contains(ring: &[[f64; 2]], p: [f64; 2]) -> bool {
 
 /// Axis-aligned bounding box `[min_x, min_y, max_x, max_y]` (mm) of a ring.
 pub fn ring_bbox(ring: &[[f64; 2]]) -> [f64; 4] {
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
     for p in ring {
         b[0] = b[0].min(p[0]);
         b[1] = b[1].min(p[1]);
@@ -128,7 +133,10 @@ mod tests {
     fn area_centroid_and_containment() {
         let mut hole = square(1.0, 1.0, 1.0);
         hole.reverse();
-        let p = Polygon { outer: square(0.0, 0.0, 3.0), holes: vec![hole] };
+        let p = Polygon {
+            outer: square(0.0, 0.0, 3.0),
+            holes: vec![hole],
+        };
         assert_eq!(p.area(), 8.0);
         assert!(p.contains([0.5, 0.5]));
         assert!(!p.contains([1.5, 1.5]));

@@ -9,9 +9,14 @@
 
 pub mod error;
 pub mod fsutil;
+pub mod gcode;
 pub mod geom2d;
+pub mod grbl_sim;
 pub mod job;
+pub mod machine;
 pub mod mesh;
+pub mod port;
 pub mod profiles;
+pub mod stream;
 
 pub use error::{Error, Result};

@@ -1,8 +1,20 @@
 //! The `buoyant` command line: parses flags with clap and calls the library.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
 
-use clap::{Parser, Subcommand};
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use buoyant::gcode;
+use buoyant::grbl_sim::{SimConfig, SimPort};
+use buoyant::machine::{Machine, MachineCatalog};
+use buoyant::port::{self, Port};
+use buoyant::profiles::Catalog;
+use buoyant::stream::{self, OnError, Program, Protocol, SendOptions};
 
 /// Make 3D models float the way you ask, then cut them from plywood on a GRBL laser.
 #[derive(Parser)]
@@ -13,7 +25,98 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// List the machine profiles (built-in and from --machines / BUOYANT_MACHINES).
+    Machines {
+        /// Folder of extra machine profiles (*.yaml), searched before the built-ins.
+        #[arg(long)]
+        machines: Option<PathBuf>,
+    },
+    /// Write G-code (one file per sheet) from a job saved as JSON.
+    Gcode {
+        /// The job file (JSON of a buoyant job).
+        job: PathBuf,
+        /// Machine profile name.
+        #[arg(long)]
+        machine: String,
+        /// Output file; with several sheets, `-sheet-N` is added before the extension.
+        #[arg(long)]
+        out: PathBuf,
+        /// Folder of extra machine profiles.
+        #[arg(long)]
+        machines: Option<PathBuf>,
+        /// Folder of extra material profiles.
+        #[arg(long)]
+        profiles: Option<PathBuf>,
+    },
+    /// Stream a G-code file to a GRBL laser (or the simulator with `--port sim`).
+    Send {
+        /// The G-code file.
+        file: PathBuf,
+        #[command(flatten)]
+        link: LinkArgs,
+        /// Run the whole file in GRBL check mode ($C) first; cut only if it has no errors.
+        #[arg(long)]
+        check: bool,
+        /// Resume from this file line (1-based), restoring the modal state first.
+        #[arg(long)]
+        from_line: Option<usize>,
+        /// What to do when GRBL answers error:N.
+        #[arg(long, value_enum, default_value = "stop")]
+        on_error: OnErrorArg,
+        /// Wait for each answer before sending the next line (slow; for comparison).
+        #[arg(long)]
+        send_response: bool,
+    },
+    /// Trace the bounding box of a job or G-code file with the laser off (or at low --power).
+    Frame {
+        /// A job (.json) or a G-code file.
+        input: PathBuf,
+        #[command(flatten)]
+        link: LinkArgs,
+        /// Sheet of a job to frame (1-based).
+        #[arg(long, default_value_t = 1)]
+        sheet: usize,
+        /// Trace with M4 at this power (% of $30, at most 10) instead of with the laser off.
+        #[arg(long)]
+        power: Option<f64>,
+    },
+    /// List serial ports.
+    Ports,
+}
+
+/// Flags shared by the commands that talk to a machine.
+#[derive(Args)]
+struct LinkArgs {
+    /// Serial device (e.g. /dev/ttyUSB0) or `sim` for the simulated GRBL.
+    #[arg(long)]
+    port: String,
+    /// Baud rate (default: the machine profile's).
+    #[arg(long)]
+    baud: Option<u32>,
+    /// Machine profile name.
+    #[arg(long, default_value = "generic-grbl-diode")]
+    machine: String,
+    /// Folder of extra machine profiles.
+    #[arg(long)]
+    machines: Option<PathBuf>,
+    /// Cut even if GRBL's $32 / $30 do not match the machine profile.
+    #[arg(long)]
+    force: bool,
+    /// Seconds an answer may be missing while GRBL is idle before giving up.
+    #[arg(long, default_value_t = 10.0)]
+    ack_timeout_s: f64,
+    /// Simulator options KEY=VALUE (speedup=F, motion-speedup=F, set=N:V, drop-after=BYTES,
+    /// delay-ok=LINE:S, lose-ok=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE).
+    #[arg(long = "sim", hide = true)]
+    sim: Vec<String>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum OnErrorArg {
+    Stop,
+    Continue,
+}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -27,5 +130,190 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    match cli.command {}
+    match cli.command {
+        Command::Machines { machines } => {
+            for m in MachineCatalog::new(machines).all()? {
+                println!(
+                    "{:<20} {:<5} {:>4} x {:<4} mm  S max {:<5} {}  {}",
+                    m.name,
+                    m.class.key(),
+                    m.bed.width_mm,
+                    m.bed.height_mm,
+                    m.s_max,
+                    m.power_mode.word(),
+                    m.description
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Gcode {
+            job,
+            machine,
+            out,
+            machines,
+            profiles,
+        } => {
+            let m = MachineCatalog::new(machines).get(&machine)?;
+            let j = gcode::read_job_json(&job)?;
+            let written = gcode::write_job_files(&j, &m, &Catalog::new(profiles), &out)?;
+            for (path, g) in written {
+                println!(
+                    "{}: sheet {}, estimated time {} ({:.0} s)",
+                    path.display(),
+                    g.sheet_index,
+                    gcode::format_duration(g.estimated_time_s),
+                    g.estimated_time_s
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Send {
+            file,
+            link,
+            check,
+            from_line,
+            on_error,
+            send_response,
+        } => {
+            let program = Program::read(&file)?;
+            let mut opts = send_options(&link);
+            opts.check = check;
+            opts.from_line = from_line;
+            opts.on_error = match on_error {
+                OnErrorArg::Stop => OnError::Stop,
+                OnErrorArg::Continue => OnError::Continue,
+            };
+            if send_response {
+                opts.protocol = Protocol::SendResponse;
+            }
+            stream_to(&link, &program, &opts)
+                .with_context(|| format!("sending {}", file.display()))?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Frame {
+            input,
+            link,
+            sheet,
+            power,
+        } => {
+            let machine = MachineCatalog::new(link.machines.clone()).get(&link.machine)?;
+            let bbox = if input.extension().is_some_and(|e| e == "json") {
+                job_bbox(&input, &machine, sheet)?
+            } else {
+                stream::program_bbox_mm(&Program::read(&input)?)
+                    .with_context(|| format!("{} has no moves to frame", input.display()))?
+            };
+            println!(
+                "framing X {:.3}..{:.3} Y {:.3}..{:.3} mm",
+                bbox[0], bbox[2], bbox[1], bbox[3]
+            );
+            let program = stream::frame_program(bbox, &machine, power)?;
+            let opts = send_options(&link);
+            stream_to(&link, &program, &opts).context("framing")?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Ports => {
+            let ports = port::list_ports();
+            if ports.is_empty() {
+                println!("no serial ports found");
+            }
+            for p in ports {
+                println!("{}  {}  {}", p.path, p.driver, p.usb.unwrap_or_default());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn send_options(link: &LinkArgs) -> SendOptions {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    // Only the first handler can be installed; one command runs per process.
+    let _ = ctrlc::set_handler(move || f.store(true, std::sync::atomic::Ordering::SeqCst));
+    SendOptions {
+        force: link.force,
+        progress: true,
+        ack_timeout: Duration::from_secs_f64(link.ack_timeout_s.max(0.1)),
+        interrupt: Some(flag),
+        ..SendOptions::default()
+    }
+}
+
+fn job_bbox(path: &std::path::Path, machine: &Machine, sheet: usize) -> anyhow::Result<[f64; 4]> {
+    let job = gcode::read_job_json(path)?;
+    let s = job
+        .sheets
+        .iter()
+        .find(|s| s.index == sheet)
+        .with_context(|| format!("{} has no sheet {sheet}", path.display()))?;
+    let off = machine.sheet_offset_mm(s.width_mm, s.height_mm);
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for part in &s.parts {
+        for op in buoyant::job::Operation::ORDER {
+            for pl in part.paths(op) {
+                for p in &pl.points {
+                    let q = [p[0] + off[0], p[1] + off[1]];
+                    b = [
+                        b[0].min(q[0]),
+                        b[1].min(q[1]),
+                        b[2].max(q[0]),
+                        b[3].max(q[1]),
+                    ];
+                }
+            }
+        }
+    }
+    anyhow::ensure!(
+        b[0].is_finite(),
+        "sheet {sheet} of {} has no paths",
+        path.display()
+    );
+    Ok(b)
+}
+
+/// Open the port (real or simulated), stream, print the summary (and the simulator's account).
+fn stream_to(link: &LinkArgs, program: &Program, opts: &SendOptions) -> anyhow::Result<()> {
+    let machine = MachineCatalog::new(link.machines.clone()).get(&link.machine)?;
+    let baud = link.baud.unwrap_or(machine.baud);
+    if link.port == "sim" {
+        let mut cfg = SimConfig::for_machine(&machine);
+        cfg.baud = baud;
+        for o in &link.sim {
+            cfg.apply(o)?;
+        }
+        let mut port = SimPort::new(cfg);
+        let result = stream::send(&mut port, program, &machine, opts);
+        let stats = port.finish(24.0 * 3600.0);
+        eprintln!(
+            "sim: laser {}, rx overflows {}, program lines {}, ok {}, errors {}, alarms {}, resets {}",
+            if stats.laser_on { "ON" } else { "off" },
+            stats.rx_overflow_bytes,
+            stats.program_lines,
+            stats.oks,
+            stats.errors,
+            stats.alarms,
+            stats.resets
+        );
+        print_report(result?);
+    } else {
+        let mut port = port::open_serial(&link.port, baud)?;
+        let result = stream::send(&mut port as &mut dyn Port, program, &machine, opts);
+        print_report(result?);
+    }
+    Ok(())
+}
+
+fn print_report(r: stream::SendReport) {
+    for w in &r.warnings {
+        eprintln!("warning (--force): {w}");
+    }
+    println!(
+        "done: {} lines, {} bytes in {:.1} s streaming, {:.1} s total ({}, rx buffer {} bytes)",
+        r.lines_acked, r.bytes_sent, r.stream_s, r.elapsed_s, r.firmware, r.rx_buffer_bytes
+    );
 }

@@ -1,0 +1,101 @@
+//! Helpers shared by the machine-control integration tests (job and G-code generators, binary runner).
+
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use buoyant::job::{Job, JobPart, Polyline, Sheet};
+
+/// A square ring (mm).
+pub fn square(x: f64, y: f64, s: f64) -> Polyline {
+    Polyline {
+        points: vec![[x, y], [x + s, y], [x + s, y + s], [x, y + s]],
+        closed: true,
+    }
+}
+
+/// A job of `n` small parts in a grid on one 200 x 150 mm sheet, each with a label, a hole and an outline.
+pub fn grid_job(n: usize) -> Job {
+    let parts = (0..n)
+        .map(|i| {
+            let (x, y) = (5.0 + (i % 8) as f64 * 24.0, 5.0 + (i / 8) as f64 * 24.0);
+            // A many-sided outline, like a sliced layer's.
+            let outer = Polyline {
+                points: (0..48)
+                    .map(|k| {
+                        let a = k as f64 / 48.0 * std::f64::consts::TAU;
+                        [x + 10.0 + 9.5 * a.cos(), y + 10.0 + 9.5 * a.sin()]
+                    })
+                    .collect(),
+                closed: true,
+            };
+            JobPart {
+                id: format!("P{i}"),
+                nest_depth: 0,
+                engrave: vec![Polyline {
+                    points: vec![
+                        [x + 6.0, y + 14.0],
+                        [x + 9.0, y + 16.0],
+                        [x + 12.0, y + 14.0],
+                    ],
+                    closed: false,
+                }],
+                score: vec![Polyline {
+                    points: vec![[x + 4.0, y + 10.0], [x + 16.0, y + 10.0]],
+                    closed: false,
+                }],
+                inner: vec![square(x + 8.0, y + 5.0, 4.0)],
+                outer: vec![outer],
+            }
+        })
+        .collect();
+    Job {
+        name: "grid".into(),
+        material: "plywood-3mm".into(),
+        sheets: vec![Sheet {
+            index: 1,
+            width_mm: 200.0,
+            height_mm: 150.0,
+            parts,
+        }],
+    }
+}
+
+/// A G-code file of `n` short moves (zig-zag, 0.3-0.6 mm) with a proper header and footer.
+pub fn short_lines(n: usize) -> String {
+    let mut s =
+        String::from("; generated short lines\nG21 G90 G17 G94\nM5 S0\nM4 S0\nG0 X10 Y10\n");
+    s += "G1 X10.3 Y10.2 F3000 S600\n";
+    for i in 0..n {
+        let x = 10.0 + (i % 400) as f64 * 0.3;
+        let y = 10.0 + (i / 400) as f64 * 0.5 + if i % 2 == 0 { 0.2 } else { 0.0 };
+        s += &format!("G1 X{x:.3} Y{y:.3}\n");
+    }
+    s += "M9 M5 S0\nG0 X0 Y0\nM2\n";
+    s
+}
+
+/// The buoyant binary.
+pub fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_buoyant"))
+}
+
+/// Run buoyant with `args` in `dir`.
+pub fn run(dir: &Path, args: &[&str]) -> Output {
+    bin()
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("run buoyant")
+}
+
+/// Stderr as text.
+pub fn err(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Stdout as text.
+pub fn out(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}

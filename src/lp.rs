@@ -1,0 +1,699 @@
+//! The buoyancy LP (paper Eqs. 4-8): which fill variables to keep so the object floats as asked.
+//!
+//! Variables 0 <= v_i <= 1 scale fill elements of mass m_i at centroid c_i (pixels of wood, later
+//! bolts or cast material). Constraints: total mass = displaced mass (Eq. 5), x_G = x_B and
+//! y_G = y_B (Eq. 6 for vertical gravity). Objective: maximise z_M - z_G, i.e. minimise the
+//! first moment sum(m_i z_i v_i) since the mass is fixed. Eq. 7 (z_M > z_G) is checked on the result.
+//!
+//! Solving: with three equality rows, a vertex optimum keeps the elements below a plane
+//! z < a + b x + c y and has at most three fractional variables. Large problems are solved at
+//! several resolutions (as Spin-It does): an interior-point solve (clarabel) over coarse cells gives
+//! the plane from its duals; each finer level re-solves only the cells in a band around the current
+//! plane, the rest fixed by it; finally an exact simplex (microlp) over the elements nearest the plane
+//! gives the vertex solution, and the plane through its fractional elements certifies every fixed
+//! element (each on its side), else the band grows. Small problems go straight to the simplex. Both
+//! solvers are pure Rust (good_lp without default features).
+
+use std::time::Instant;
+
+use good_lp::solvers::clarabel::clarabel;
+use good_lp::solvers::microlp::microlp;
+use good_lp::{DualValues, ResolutionError};
+use good_lp::{Expression, ProblemVariables, Solution, SolutionWithDual, SolverModel, variable};
+use rustc_hash::FxHashMap;
+use serde::Serialize;
+
+use crate::{Error, Result};
+
+/// One fill element: a pixel, voxel, bolt or cast cell.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FillVar {
+    /// Mass when kept (g).
+    pub mass_g: f64,
+    /// Centroid (mm, posed frame).
+    pub centroid_mm: [f64; 3],
+}
+
+/// A mass at a point, e.g. the fixed shell.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct PointMass {
+    /// Mass (g).
+    pub mass_g: f64,
+    /// Centroid (mm).
+    pub centroid_mm: [f64; 3],
+}
+
+/// What the design must achieve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Target {
+    /// Total mass = displaced fluid mass (g).
+    pub mass_g: f64,
+    /// x and y of the centre of buoyancy (mm): C_G must lie on the vertical through it.
+    pub center_xy_mm: [f64; 2],
+    /// Metacentre height z_M (mm).
+    pub metacenter_z_mm: f64,
+}
+
+/// An extra linear row over the fill variables: sum(coef * v) <= rhs (e.g. bolt collisions, Eq. 11).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtraRow {
+    /// (variable index, coefficient).
+    pub terms: Vec<(usize, f64)>,
+    /// Right-hand side.
+    pub rhs: f64,
+}
+
+/// The LP to solve.
+#[derive(Debug, Clone)]
+pub struct FillProblem {
+    /// The fill elements.
+    pub vars: Vec<FillVar>,
+    /// Mass that is always there (the shell, fixed parts).
+    pub fixed: PointMass,
+    /// The target.
+    pub target: Target,
+    /// Extra rows; with any, the problem is solved directly by the simplex (no band reduction).
+    pub extra: Vec<ExtraRow>,
+}
+
+/// Which path solved the LP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strategy {
+    /// One simplex solve over every variable.
+    Direct,
+    /// Coarse interior-point solve, then an exact simplex over the band near the optimal plane.
+    CoarseThenBand,
+}
+
+/// The LP's answer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FillSolution {
+    /// v_i in [0, 1] per variable.
+    pub values: Vec<f64>,
+    /// Variables strictly between 0 and 1 (1e-6 tolerance).
+    pub fractional: usize,
+    /// Variables in the exact (simplex) solve.
+    pub exact_vars: usize,
+    /// Which path solved it.
+    pub strategy: Strategy,
+    /// Band widenings needed before the plane certified every fixed variable.
+    pub band_rounds: usize,
+    /// Wall time of the solve (ms).
+    pub solve_ms: f64,
+}
+
+/// Why there is no design.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum Infeasible {
+    /// Even with every fill element removed it is heavier than the displaced fluid.
+    TooHeavy {
+        /// Lightest possible mass (g).
+        lightest_g: f64,
+        /// Target (g).
+        target_g: f64,
+    },
+    /// Even solid it is lighter than the displaced fluid.
+    TooLight {
+        /// Heaviest possible mass (g).
+        heaviest_g: f64,
+        /// Target (g).
+        target_g: f64,
+    },
+    /// The mass can be met but the centre of gravity cannot be put under the centre of buoyancy.
+    CannotCenter {
+        /// Target mass (g).
+        target_g: f64,
+    },
+    /// The best design has its centre of gravity above the metacentre.
+    Unstable {
+        /// Best GM = z_M - z_G (mm), not positive.
+        best_gm_mm: f64,
+    },
+}
+
+/// Tolerance for calling a value fractional.
+const FRAC_EPS: f64 = 1e-6;
+/// Problems up to this size go straight to the simplex.
+const DIRECT_MAX: usize = 4000;
+/// Target number of cells of the first, coarsest interior-point solve.
+const COARSE_CELLS: usize = 2000;
+
+/// Solve the LP; `Ok(Err(..))` is a well-posed request with no solution, explained.
+pub fn solve(p: &FillProblem) -> Result<std::result::Result<FillSolution, Infeasible>> {
+    let start = Instant::now();
+    let total: f64 = p.vars.iter().map(|v| v.mass_g).sum();
+    let lightest = p.fixed.mass_g;
+    let heaviest = lightest + total;
+    let target = p.target.mass_g;
+    let tol = 1e-9 * target.abs().max(1.0);
+    if lightest > target + tol {
+        return Ok(Err(Infeasible::TooHeavy {
+            lightest_g: lightest,
+            target_g: target,
+        }));
+    }
+    if heaviest < target - tol {
+        return Ok(Err(Infeasible::TooLight {
+            heaviest_g: heaviest,
+            target_g: target,
+        }));
+    }
+    let frame = Frame::new(p);
+    let all: Vec<usize> = (0..p.vars.len()).collect();
+    let (values, exact_vars, strategy, rounds) =
+        if p.vars.len() <= DIRECT_MAX || !p.extra.is_empty() {
+            match simplex(p, &frame, &all, &vec![0.0; p.vars.len()])? {
+                Some(v) => (v, p.vars.len(), Strategy::Direct, 0),
+                None => return Ok(Err(Infeasible::CannotCenter { target_g: target })),
+            }
+        } else {
+            match coarse_then_band(p, &frame)? {
+                Some(r) => r,
+                None => return Ok(Err(Infeasible::CannotCenter { target_g: target })),
+            }
+        };
+    let fractional = values
+        .iter()
+        .filter(|&&v| v > FRAC_EPS && v < 1.0 - FRAC_EPS)
+        .count();
+    let sol = FillSolution {
+        values,
+        fractional,
+        exact_vars,
+        strategy,
+        band_rounds: rounds,
+        solve_ms: start.elapsed().as_secs_f64() * 1e3,
+    };
+    let (_, g) = mass_properties(p, &sol.values);
+    let gm = p.target.metacenter_z_mm - g[2];
+    if gm <= 0.0 {
+        return Ok(Err(Infeasible::Unstable { best_gm_mm: gm }));
+    }
+    Ok(Ok(sol))
+}
+
+/// Total mass (g) and centre of gravity (mm) of the fixed mass plus the fill at `values`.
+pub fn mass_properties(p: &FillProblem, values: &[f64]) -> (f64, [f64; 3]) {
+    let mut m = p.fixed.mass_g;
+    let mut s = [
+        p.fixed.mass_g * p.fixed.centroid_mm[0],
+        p.fixed.mass_g * p.fixed.centroid_mm[1],
+        p.fixed.mass_g * p.fixed.centroid_mm[2],
+    ];
+    for (v, x) in p.vars.iter().zip(values) {
+        let w = v.mass_g * x;
+        m += w;
+        for k in 0..3 {
+            s[k] += w * v.centroid_mm[k];
+        }
+    }
+    if m == 0.0 {
+        return (0.0, p.fixed.centroid_mm);
+    }
+    (m, [s[0] / m, s[1] / m, s[2] / m])
+}
+
+/// Coordinates centred on the target and scaled, so the rows are well conditioned.
+struct Frame {
+    origin: [f64; 3],
+    scale: f64,
+    mass_scale: f64,
+}
+
+impl Frame {
+    fn new(p: &FillProblem) -> Frame {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for v in &p.vars {
+            for k in 0..3 {
+                lo[k] = lo[k].min(v.centroid_mm[k]);
+                hi[k] = hi[k].max(v.centroid_mm[k]);
+            }
+        }
+        let span = (0..3).map(|k| hi[k] - lo[k]).fold(1e-9, f64::max);
+        Frame {
+            origin: [
+                p.target.center_xy_mm[0],
+                p.target.center_xy_mm[1],
+                0.5 * (lo[2] + hi[2]),
+            ],
+            scale: 1.0 / span,
+            mass_scale: 1.0 / p.target.mass_g.max(1e-12),
+        }
+    }
+    /// (mass, x, y, z) of an element in the LP's units.
+    fn coords(&self, v: &FillVar) -> [f64; 4] {
+        let c = v.centroid_mm;
+        [
+            v.mass_g * self.mass_scale,
+            (c[0] - self.origin[0]) * self.scale,
+            (c[1] - self.origin[1]) * self.scale,
+            (c[2] - self.origin[2]) * self.scale,
+        ]
+    }
+    /// Right-hand sides of the three rows: what the fill must contribute.
+    fn rhs(&self, p: &FillProblem) -> [f64; 3] {
+        let m = (p.target.mass_g - p.fixed.mass_g) * self.mass_scale;
+        let fm = p.fixed.mass_g * self.mass_scale;
+        [
+            m,
+            -fm * (p.fixed.centroid_mm[0] - self.origin[0]) * self.scale,
+            -fm * (p.fixed.centroid_mm[1] - self.origin[1]) * self.scale,
+        ]
+    }
+}
+
+/// Exact simplex over `free` variables; every other variable is held at `base[i]`.
+fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<Option<Vec<f64>>> {
+    let mut rhs = f.rhs(p);
+    let is_free = {
+        let mut v = vec![false; p.vars.len()];
+        for &i in free {
+            v[i] = true;
+        }
+        v
+    };
+    for (i, v) in p.vars.iter().enumerate() {
+        if !is_free[i] && base[i] != 0.0 {
+            let c = f.coords(v);
+            rhs[0] -= c[0] * base[i];
+            rhs[1] -= c[0] * c[1] * base[i];
+            rhs[2] -= c[0] * c[2] * base[i];
+        }
+    }
+    let mut vars = ProblemVariables::new();
+    let xs: Vec<_> = free
+        .iter()
+        .map(|_| vars.add(variable().min(0.0).max(1.0)))
+        .collect();
+    let mut obj = Expression::default();
+    let mut rows = [
+        Expression::default(),
+        Expression::default(),
+        Expression::default(),
+    ];
+    for (j, &i) in free.iter().enumerate() {
+        let c = f.coords(&p.vars[i]);
+        obj.add_mul(c[0] * c[3], xs[j]);
+        rows[0].add_mul(c[0], xs[j]);
+        rows[1].add_mul(c[0] * c[1], xs[j]);
+        rows[2].add_mul(c[0] * c[2], xs[j]);
+    }
+    let [r0, r1, r2] = rows;
+    let mut model = vars.minimise(obj).using(microlp);
+    model.add_constraint(r0.eq(rhs[0]));
+    model.add_constraint(r1.eq(rhs[1]));
+    model.add_constraint(r2.eq(rhs[2]));
+    let slot: FxHashMap<usize, usize> = free.iter().enumerate().map(|(j, &i)| (i, j)).collect();
+    for row in &p.extra {
+        let mut e = Expression::default();
+        let mut rhs = row.rhs;
+        for &(i, c) in &row.terms {
+            match slot.get(&i) {
+                Some(&j) => e.add_mul(c, xs[j]),
+                None => rhs -= c * base[i],
+            }
+        }
+        model.add_constraint(e.leq(rhs));
+    }
+    match model.solve() {
+        Ok(s) => {
+            let mut out = base.to_vec();
+            for (j, &i) in free.iter().enumerate() {
+                out[i] = s.value(xs[j]).clamp(0.0, 1.0);
+            }
+            Ok(Some(out))
+        }
+        Err(ResolutionError::Infeasible) => Ok(None),
+        Err(e) => Err(Error::Invalid(format!("the LP solver failed: {e}"))),
+    }
+}
+
+type BandResult = Option<(Vec<f64>, usize, Strategy, usize)>;
+
+/// The three equality rows' right-hand sides after moving the fixed elements (`base`) over.
+fn reduced_rhs(
+    p: &FillProblem,
+    f: &Frame,
+    coords: &[[f64; 4]],
+    free: &[bool],
+    base: &[f64],
+) -> [f64; 3] {
+    let mut rhs = f.rhs(p);
+    for (i, c) in coords.iter().enumerate() {
+        if !free[i] && base[i] != 0.0 {
+            rhs[0] -= c[0] * base[i];
+            rhs[1] -= c[0] * c[1] * base[i];
+            rhs[2] -= c[0] * c[2] * base[i];
+        }
+    }
+    rhs
+}
+
+/// Interior-point solve with one variable per group of elements (all of a group share its value);
+/// returns the group values and the optimal plane z = a + b x + c y from the duals.
+fn clarabel_groups(
+    p: &FillProblem,
+    f: &Frame,
+    coords: &[[f64; 4]],
+    groups: &[Vec<usize>],
+    base: &[f64],
+) -> Option<(Vec<f64>, [f64; 3])> {
+    let mut free = vec![false; coords.len()];
+    for g in groups {
+        for &i in g {
+            free[i] = true;
+        }
+    }
+    let rhs = reduced_rhs(p, f, coords, &free, base);
+    let agg: Vec<[f64; 4]> = groups
+        .iter()
+        .map(|g| {
+            let mut a = [0.0; 4];
+            for &i in g {
+                let c = coords[i];
+                a[0] += c[0];
+                a[1] += c[0] * c[1];
+                a[2] += c[0] * c[2];
+                a[3] += c[0] * c[3];
+            }
+            a
+        })
+        .collect();
+    let mut vars = ProblemVariables::new();
+    let xs: Vec<_> = agg
+        .iter()
+        .map(|_| vars.add(variable().min(0.0).max(1.0)))
+        .collect();
+    let mut obj = Expression::default();
+    let mut rows = [
+        Expression::default(),
+        Expression::default(),
+        Expression::default(),
+    ];
+    for (j, a) in agg.iter().enumerate() {
+        obj.add_mul(a[3], xs[j]);
+        rows[0].add_mul(a[0], xs[j]);
+        rows[1].add_mul(a[1], xs[j]);
+        rows[2].add_mul(a[2], xs[j]);
+    }
+    let [r0, r1, r2] = rows;
+    let mut model = vars.minimise(obj).using(clarabel);
+    let c0 = model.add_constraint(r0.eq(rhs[0]));
+    let c1 = model.add_constraint(r1.eq(rhs[1]));
+    let c2 = model.add_constraint(r2.eq(rhs[2]));
+    let mut sol = model.solve().ok()?;
+    let vals: Vec<f64> = xs.iter().map(|&x| sol.value(x)).collect();
+    let d = sol.compute_dual();
+    let lam = [d.dual(c0), d.dual(c1), d.dual(c2)];
+    // Kept iff z < plane; take the dual sign that agrees with the primal.
+    let agree = |s: f64| {
+        agg.iter()
+            .zip(&vals)
+            .filter(|(a, v)| {
+                let (x, y, z) = (a[1] / a[0], a[2] / a[0], a[3] / a[0]);
+                (z < s * (lam[0] + lam[1] * x + lam[2] * y)) == (**v > 0.5)
+            })
+            .count()
+    };
+    let s = if agree(1.0) >= agree(-1.0) { 1.0 } else { -1.0 };
+    Some((vals, [s * lam[0], s * lam[1], s * lam[2]]))
+}
+
+/// Multi-resolution solve: interior-point solves over ever finer cells in a band around the
+/// current optimal plane, then an exact simplex over the elements nearest the final plane.
+fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
+    let n = p.vars.len();
+    let coords: Vec<[f64; 4]> = p.vars.iter().map(|v| f.coords(v)).collect();
+    let dist = |pl: &[f64; 3], c: &[f64; 4]| c[3] - (pl[0] + pl[1] * c[1] + pl[2] * c[2]);
+    let fixed_by = |pl: &[f64; 3], free: &[usize]| {
+        let mut base: Vec<f64> = coords
+            .iter()
+            .map(|c| if dist(pl, c) < 0.0 { 1.0 } else { 0.0 })
+            .collect();
+        for &i in free {
+            base[i] = 0.0;
+        }
+        base
+    };
+    let mut plane: Option<[f64; 3]> = None;
+    let mut cell = (1.0 / COARSE_CELLS as f64).cbrt();
+    let mut active: Vec<usize> = (0..n).collect();
+    let mut widen = 1.0;
+    let mut rounds = 0;
+    loop {
+        if let Some(pl) = plane {
+            let slope = (1.0 + pl[1] * pl[1] + pl[2] * pl[2]).sqrt();
+            let w = 1.5 * cell * slope * widen;
+            active = (0..n)
+                .filter(|&i| dist(&pl, &coords[i]).abs() <= w)
+                .collect();
+        }
+        let mut map: FxHashMap<[i64; 3], usize> = FxHashMap::default();
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        for &i in &active {
+            let c = coords[i];
+            let key = [
+                (c[1] / cell).floor() as i64,
+                (c[2] / cell).floor() as i64,
+                (c[3] / cell).floor() as i64,
+            ];
+            let next = groups.len();
+            let g = *map.entry(key).or_insert(next);
+            if g == groups.len() {
+                groups.push(Vec::new());
+            }
+            groups[g].push(i);
+        }
+        // Once cells no longer merge elements, solve the elements themselves.
+        let last = groups.len() * 10 > active.len() * 7;
+        if last {
+            groups = active.iter().map(|&i| vec![i]).collect();
+        }
+        let base = plane.map_or_else(|| vec![0.0; n], |pl| fixed_by(&pl, &active));
+        match clarabel_groups(p, f, &coords, &groups, &base) {
+            Some((_, pl)) => {
+                plane = Some(pl);
+                widen = 1.0;
+            }
+            None if plane.is_some() && widen < 8.0 => {
+                widen *= 2.0;
+                rounds += 1;
+                continue;
+            }
+            None => {
+                let all: Vec<usize> = (0..n).collect();
+                return Ok(
+                    simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, rounds))
+                );
+            }
+        }
+        if last {
+            break;
+        }
+        cell *= 0.5;
+    }
+    // Exact vertex: simplex over the elements nearest the plane, the rest fixed by it.
+    let pl = plane.expect("set by the loop");
+    let mut order: Vec<usize> = active.clone();
+    order.sort_by(|&a, &b| {
+        dist(&pl, &coords[a])
+            .abs()
+            .total_cmp(&dist(&pl, &coords[b]).abs())
+            .then(a.cmp(&b))
+    });
+    let mut k = 256.min(order.len());
+    loop {
+        let mut thin: Vec<usize> = order[..k].to_vec();
+        thin.sort_unstable();
+        let base = fixed_by(&pl, &thin);
+        if let Some(vals) = simplex(p, f, &thin, &base)? {
+            let frac: Vec<usize> = thin
+                .iter()
+                .copied()
+                .filter(|&i| vals[i] > FRAC_EPS && vals[i] < 1.0 - FRAC_EPS)
+                .collect();
+            let certified = match plane_through(&frac, &coords) {
+                Some(cp) => {
+                    let mut in_thin = vec![false; n];
+                    for &i in &thin {
+                        in_thin[i] = true;
+                    }
+                    (0..n).all(|i| {
+                        let d = dist(&cp, &coords[i]);
+                        in_thin[i] || !((d < -1e-9 && vals[i] < 0.5) || (d > 1e-9 && vals[i] > 0.5))
+                    })
+                }
+                // A degenerate vertex (fewer than three fractional): the band's own plane holds.
+                None => true,
+            };
+            if certified || k == order.len() {
+                return Ok(Some((vals, k, Strategy::CoarseThenBand, rounds)));
+            }
+        }
+        if k == order.len() {
+            let all: Vec<usize> = (0..n).collect();
+            return Ok(
+                simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, rounds))
+            );
+        }
+        k = (k * 4).min(order.len());
+        rounds += 1;
+    }
+}
+
+/// The plane z = a + b x + c y through exactly three fractional elements, if well defined.
+fn plane_through(frac: &[usize], coords: &[[f64; 4]]) -> Option<[f64; 3]> {
+    if frac.len() != 3 {
+        return None;
+    }
+    let p: Vec<[f64; 3]> = frac
+        .iter()
+        .map(|&i| [coords[i][1], coords[i][2], coords[i][3]])
+        .collect();
+    // Solve [1 x y] [a b c]^T = z for the three points (Cramer).
+    let m = [
+        [1.0, p[0][0], p[0][1]],
+        [1.0, p[1][0], p[1][1]],
+        [1.0, p[2][0], p[2][1]],
+    ];
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(m);
+    if d.abs() < 1e-12 {
+        return None;
+    }
+    let z = [p[0][2], p[1][2], p[2][2]];
+    let mut out = [0.0; 3];
+    for k in 0..3 {
+        let mut mk = m;
+        for r in 0..3 {
+            mk[r][k] = z[r];
+        }
+        out[k] = det(mk) / d;
+    }
+    Some(out)
+}
+
+/// Round each value at 0.5 (Eq. 11 survives: at most one of a set summing to <= 1 exceeds 0.5).
+pub fn round(values: &[f64]) -> Vec<bool> {
+    values.iter().map(|&v| v > 0.5).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A cube of unit pixels; target mass fraction `frac` of the fill, centred.
+    fn cube_problem(n: usize, frac: f64, dx: f64) -> FillProblem {
+        let mut vars = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    vars.push(FillVar {
+                        mass_g: 1.0,
+                        centroid_mm: [i as f64, j as f64, k as f64],
+                    });
+                }
+            }
+        }
+        let c = (n as f64 - 1.0) / 2.0;
+        FillProblem {
+            vars,
+            fixed: PointMass {
+                mass_g: 10.0,
+                centroid_mm: [c, c, c],
+            },
+            target: Target {
+                mass_g: 10.0 + frac * (n * n * n) as f64,
+                center_xy_mm: [c + dx, c],
+                metacenter_z_mm: 1e6,
+            },
+            extra: vec![],
+        }
+    }
+
+    fn check(p: &FillProblem, s: &FillSolution) {
+        let (m, g) = mass_properties(p, &s.values);
+        assert!(
+            (m - p.target.mass_g).abs() < 1e-6 * m,
+            "mass {m} vs {}",
+            p.target.mass_g
+        );
+        assert!((g[0] - p.target.center_xy_mm[0]).abs() < 1e-6, "x {g:?}");
+        assert!((g[1] - p.target.center_xy_mm[1]).abs() < 1e-6, "y {g:?}");
+        assert!(s.fractional <= 3, "{} fractional", s.fractional);
+    }
+
+    #[test]
+    fn direct_fills_the_bottom() {
+        let p = cube_problem(10, 0.3, 0.0);
+        let s = solve(&p).unwrap().unwrap();
+        assert_eq!(s.strategy, Strategy::Direct);
+        check(&p, &s);
+        // The lowest three layers are full, the rest empty.
+        for (v, x) in p.vars.iter().zip(&s.values) {
+            assert_eq!(*x > 0.5, v.centroid_mm[2] < 2.5, "{v:?} {x}");
+        }
+    }
+
+    #[test]
+    fn band_matches_direct_objective() {
+        let seed = 7u64;
+        println!("seed {seed}");
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let mut p = cube_problem(22, 0.4, 1.3);
+        for v in &mut p.vars {
+            v.mass_g = rng.random_range(0.5..1.5);
+        }
+        let s = solve(&p).unwrap().unwrap();
+        assert_eq!(s.strategy, Strategy::CoarseThenBand);
+        check(&p, &s);
+        let all: Vec<usize> = (0..p.vars.len()).collect();
+        let f = Frame::new(&p);
+        let d = simplex(&p, &f, &all, &vec![0.0; p.vars.len()])
+            .unwrap()
+            .unwrap();
+        let (_, g1) = mass_properties(&p, &s.values);
+        let (_, g2) = mass_properties(&p, &d);
+        assert!(
+            (g1[2] - g2[2]).abs() < 1e-7,
+            "band {} vs direct {}",
+            g1[2],
+            g2[2]
+        );
+    }
+
+    #[test]
+    fn infeasible_cases_are_named() {
+        let mut p = cube_problem(4, 0.5, 0.0);
+        p.target.mass_g = 5.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::TooHeavy { .. })
+        ));
+        p.target.mass_g = 1000.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::TooLight { .. })
+        ));
+        let mut p = cube_problem(4, 0.5, 40.0);
+        p.target.center_xy_mm[0] = 40.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::CannotCenter { .. })
+        ));
+        let mut p = cube_problem(4, 0.5, 0.0);
+        p.target.metacenter_z_mm = -5.0;
+        assert!(matches!(
+            solve(&p).unwrap(),
+            Err(Infeasible::Unstable { .. })
+        ));
+    }
+}

@@ -1345,10 +1345,12 @@ impl<'p> Run<'p> {
         if idle {
             let l = &self.lines[front];
             return Err(Stop::Silent(format!(
-                "GRBL is idle but never answered line {} ({}) within {:.1} s",
+                "GRBL is idle but {} line(s) sent were never answered within {:.1} s (an 'ok' was \
+                 lost or GRBL stalled); the oldest unanswered is line {} ({})",
+                self.inflight.len(),
+                t.as_secs_f64(),
                 l.number,
-                l.text,
-                t.as_secs_f64()
+                l.text
             )));
         }
         Ok(())
@@ -1416,8 +1418,10 @@ fn stop_safely(
             .is_ok();
         }
     }
-    let safety = if reset_ok {
+    let safety = if reset_ok && hold {
         "GRBL was held and reset: the laser is off".to_string()
+    } else if reset_ok {
+        "GRBL was reset: the laser is off".to_string()
     } else if link.lost.is_some() {
         "the link is gone, so buoyant could not reset GRBL: check that the laser is off and \
          switch the machine off if in doubt"

@@ -1663,6 +1663,22 @@ mod tests {
     }
 
     #[test]
+    fn cycle_start_resumes_a_hold() {
+        let mut g = Grbl::new(SimConfig::default());
+        let _ = talk(&mut g, 0.0, "G1 X100 F3000\n", 0.5);
+        let _ = talk(&mut g, 0.5, "!", 0.7);
+        let held_at = g.position_mm()[0];
+        g.advance(5.0);
+        assert_eq!(g.state(), SimState::Hold(true));
+        assert_eq!(g.position_mm()[0], held_at, "no motion while held");
+        let _ = talk(&mut g, 5.0, "~", 5.1);
+        assert_eq!(g.state(), SimState::Run);
+        g.advance(8.0);
+        assert_eq!(g.state(), SimState::Idle);
+        assert!((g.position_mm()[0] - 100.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn check_mode_runs_nothing() {
         let mut g = Grbl::new(SimConfig::default());
         let out = talk(&mut g, 0.0, "$C\nG1 X10 F100\nG7\n$C\n", 1.0);

@@ -1008,6 +1008,31 @@ pub fn send(
     let mut run = Run::new(&program, &info, opts, false);
     match run.stream(&mut link) {
         Ok(()) => {
+            // A file that ends with the laser enabled (M3 burns at rest) is finished off here.
+            let mut modal = ModalTracker::default();
+            for l in &program.lines {
+                modal.apply(&l.text);
+            }
+            if modal.spindle != 5 {
+                let off = Program {
+                    lines: vec![ProgramLine {
+                        number: 0,
+                        text: "M5S0".into(),
+                    }],
+                };
+                let quiet = SendOptions {
+                    progress: false,
+                    ..opts.clone()
+                };
+                let mut tail = Run::new(&off, &info, &quiet, false);
+                if let Err(stop) = tail.stream(&mut link) {
+                    return Err(stop_safely(&mut link, stop, None, opts));
+                }
+                report.warnings.push(format!(
+                    "the file ends with M{} still on; buoyant sent M5 S0 to turn the laser off",
+                    modal.spindle
+                ));
+            }
             report.lines_acked = run.acked;
             report.bytes_sent = run.bytes_sent;
             report.stream_s = run.stream_s;

@@ -219,6 +219,38 @@ fn lines_that_legitimately_wait_do_not_time_out() {
 }
 
 #[test]
+fn a_short_stall_is_waited_out() {
+    let d = tempfile::tempdir().unwrap();
+    let g = file(d.path(), "s.gcode", &common::short_lines(300));
+    // A 2 s (simulated) stall at speedup 10 is 0.2 s: shorter than the 1 s answer timeout.
+    let o = send(
+        d.path(),
+        &g,
+        &[
+            "--sim",
+            "speedup=10",
+            "--sim",
+            "delay-ok=50:2",
+            "--ack-timeout-s",
+            "1",
+        ],
+    );
+    assert!(o.status.success(), "{}", err(&o));
+    assert_laser_off(&err(&o));
+}
+
+#[test]
+fn a_file_that_leaves_m3_on_is_turned_off() {
+    let d = tempfile::tempdir().unwrap();
+    let g = file(d.path(), "m3.gcode", "G21 G90\nM3 S500\nG1 X10 Y0 F600\n");
+    let o = send(d.path(), &g, &["--sim", "speedup=10"]);
+    let e = err(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(e.contains("ends with M3 still on"), "{e}");
+    assert_laser_off(&e);
+}
+
+#[test]
 fn resume_from_line_restores_state_first() {
     let d = tempfile::tempdir().unwrap();
     let text = common::short_lines(400);

@@ -153,3 +153,27 @@ fn no_banner_gets_a_soft_reset_then_connects() {
     send(&mut port, &program, &m, &opts).unwrap();
     assert_eq!(port.finish(10.0).resets, 1);
 }
+
+#[test]
+fn send_response_keeps_one_line_in_flight() {
+    let m = machine();
+    let mut cfg = SimConfig::for_machine(&m);
+    cfg.speedup = 50.0;
+    let mut port = SimPort::new(cfg);
+    let program = Program::parse(&common::short_lines(300));
+    let opts = SendOptions {
+        protocol: buoyant::stream::Protocol::SendResponse,
+        ..Default::default()
+    };
+    let r = send(&mut port, &program, &m, &opts).unwrap();
+    assert_eq!(r.lines_acked, program.lines.len());
+    let longest = program
+        .lines
+        .iter()
+        .map(|l| l.text.len() + 1)
+        .max()
+        .unwrap();
+    let s = port.finish(60.0);
+    assert!(s.rx_max_used <= longest, "{} > {longest}", s.rx_max_used);
+    assert_eq!(s.rx_overflow_bytes, 0);
+}

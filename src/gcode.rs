@@ -466,7 +466,7 @@ pub fn write_sheet(
         num(machine.s_max)
     ));
     push(&format!(
-        "; G0 runs at $110/$111 = {} mm/min; kerf is already in the paths",
+        "; G0 runs at $110/$111 = {} mm/min; paths as given (kerf by layout)",
         num(machine.travel_feed_mm_min)
     ));
     let mut est = String::new();

@@ -48,7 +48,7 @@ fn every_shipped_machine_job_passes_the_simulator() {
         let g = gcode::write_job(&job, &m, &Catalog::new(None)).unwrap();
         let program = Program::parse(&g[0].text);
         let mut cfg = SimConfig::for_machine(&m);
-        cfg.speedup = 200.0;
+        cfg.speedup = 1000.0;
         let mut port = SimPort::new(cfg);
         let r = send(&mut port, &program, &m, &SendOptions::default())
             .unwrap_or_else(|e| panic!("{}: {e}", m.name));
@@ -176,4 +176,43 @@ fn send_response_keeps_one_line_in_flight() {
     let s = port.finish(60.0);
     assert!(s.rx_max_used <= longest, "{} > {longest}", s.rx_max_used);
     assert_eq!(s.rx_overflow_bytes, 0);
+}
+
+#[test]
+fn seeded_random_faults_always_end_safely() {
+    use rand::{RngExt, SeedableRng};
+    let m = machine();
+    let program = Program::parse(&common::short_lines(400));
+    for seed in 0..10u64 {
+        println!("seed {seed}");
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let mut cfg = SimConfig::for_machine(&m);
+        cfg.speedup = 100.0;
+        let line = rng.random_range(5..400u64);
+        let kind = rng.random_range(0..6u32);
+        let f = &mut cfg.faults;
+        match kind {
+            0 => f.drop_link_after_bytes = Some(rng.random_range(100..6000)),
+            1 => f.lose_ok_at_line = Some(line),
+            2 => f.garble_reply_at_line = Some(line),
+            3 => f.error_at_line = Some((line, rng.random_range(20..38))),
+            4 => f.alarm_at_line = Some((line, rng.random_range(1..10))),
+            _ => f.delay_ok = Some((line, 1000.0)),
+        }
+        let mut port = SimPort::new(cfg.clone());
+        let opts = SendOptions {
+            ack_timeout: Duration::from_millis(300),
+            ..Default::default()
+        };
+        let e = send(&mut port, &program, &m, &opts)
+            .expect_err("a fault must fail the run")
+            .to_string();
+        assert!(
+            e.contains("last acknowledged line") || e.contains("no line was acknowledged"),
+            "seed {seed}: {e}"
+        );
+        let s = port.finish(3600.0);
+        assert!(!s.laser_on, "seed {seed} {:?}: laser left on", cfg.faults);
+        assert_eq!(s.rx_overflow_bytes, 0, "seed {seed}");
+    }
 }

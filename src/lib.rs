@@ -22,12 +22,17 @@ pub mod hydrostatics;
 pub mod job;
 pub mod lp;
 pub mod machine;
+pub mod mctet;
 pub mod mesh;
 pub mod port;
 pub mod pose;
+pub mod print3d;
 pub mod profiles;
+pub mod report;
 pub mod shapes;
+pub mod stability;
 pub mod stream;
 pub mod timings;
+pub mod voxel;
 
 pub use error::{Error, Result};

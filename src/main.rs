@@ -90,6 +90,9 @@ enum Command {
     },
     /// List serial ports.
     Ports,
+    /// Hollow a model for 3D printing so it floats in the pose: writes OUT/hollowed.stl (outer
+    /// surface plus inward-facing void surfaces) and OUT/report.json.
+    Print(PrintArgs),
 }
 
 /// The mesh and its floating pose, shared by the commands that read a model.
@@ -188,6 +191,30 @@ struct LinkArgs {
 enum OnErrorArg {
     Stop,
     Continue,
+}
+
+#[derive(Args)]
+struct PrintArgs {
+    #[command(flatten)]
+    pose: PoseArgs,
+    /// Printing material profile: photopolymer, pla, petg, or one of your own.
+    #[arg(long, default_value = "photopolymer")]
+    material: String,
+    /// Voxel edge (mm).
+    #[arg(long, default_value_t = 1.0)]
+    voxel: f64,
+    /// Minimum wall thickness under the surface (mm).
+    #[arg(long, default_value_t = 1.5)]
+    wall: f64,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Print the wall time of each stage and the peak memory to stderr.
+    #[arg(long)]
+    timings: bool,
 }
 
 fn main() -> ExitCode {
@@ -295,6 +322,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Print(a) => print(a),
     }
 }
 
@@ -407,10 +435,37 @@ fn stream_to(link: &LinkArgs, program: &Program, opts: &SendOptions) -> anyhow::
 
 fn print_report(r: stream::SendReport) {
     for w in &r.warnings {
-        eprintln!("warning (--force): {w}");
+        eprintln!("warning: {w}");
     }
     println!(
         "done: {} lines, {} bytes in {:.1} s streaming, {:.1} s total ({}, rx buffer {} bytes)",
         r.lines_acked, r.bytes_sent, r.stream_s, r.elapsed_s, r.firmware, r.rx_buffer_bytes
     );
+}
+
+fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
+    let opts = buoyant::print3d::PrintOptions {
+        model: buoyant::analyze::AnalyzeOptions {
+            units: a.pose.units()?,
+            pose: a.pose.pose()?,
+            waterline: a.pose.waterline()?,
+            fluid_density_g_cm3: a.pose.fluid_density,
+            density_g_cm3: None,
+        },
+        material: a.material,
+        voxel_mm: a.voxel,
+        wall_mm: a.wall,
+        out: a.out,
+    };
+    let mut t = Timings::start();
+    let report = buoyant::print3d::print(&a.pose.mesh, &opts, &mut t)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.render());
+    }
+    if a.timings {
+        eprint!("{}", t.render());
+    }
+    Ok(ExitCode::SUCCESS)
 }

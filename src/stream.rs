@@ -951,7 +951,10 @@ fn check_settings(info: &BoardInfo, machine: &Machine, force: bool) -> Result<Ve
         ));
     }
     if problems.is_empty() || force {
-        return Ok(problems);
+        return Ok(problems
+            .into_iter()
+            .map(|p| format!("ignored with --force: {p}"))
+            .collect());
     }
     Err(Error::Stream(format!(
         "refusing to cut: {}.\nFix the setting in a GRBL terminal (e.g. send `$32=1`), pick the \

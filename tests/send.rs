@@ -197,7 +197,11 @@ fn refuses_wrong_laser_settings_unless_forced() {
         &["--sim", "speedup=50", "--sim", "set=30:255", "--force"],
     );
     assert!(o.status.success(), "{}", err(&o));
-    assert!(err(&o).contains("warning (--force)"), "{}", err(&o));
+    assert!(
+        err(&o).contains("warning: ignored with --force: GRBL has $30=255"),
+        "{}",
+        err(&o)
+    );
 }
 
 #[test]

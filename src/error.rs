@@ -27,6 +27,18 @@ pub enum Error {
     /// A command-line value or option combination is invalid.
     #[error("{0}")]
     Invalid(String),
+    /// A serial port could not be opened or failed.
+    #[error("serial port {port}: {message}")]
+    Port {
+        /// The device path (or `sim`).
+        port: String,
+        /// What went wrong and what to check.
+        message: String,
+    },
+    /// Streaming to the controller stopped: an error, alarm, interrupt or lost link. The message
+    /// names the line, GRBL's meaning and how to resume.
+    #[error("{0}")]
+    Stream(String),
 }
 
 impl Error {

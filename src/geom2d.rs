@@ -106,7 +106,12 @@ pub fn ring_contains(ring: &[[f64; 2]], p: [f64; 2]) -> bool {
 
 /// Axis-aligned bounding box `[min_x, min_y, max_x, max_y]` (mm) of a ring.
 pub fn ring_bbox(ring: &[[f64; 2]]) -> [f64; 4] {
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
     for p in ring {
         b[0] = b[0].min(p[0]);
         b[1] = b[1].min(p[1]);
@@ -114,6 +119,125 @@ pub fn ring_bbox(ring: &[[f64; 2]]) -> [f64; 4] {
         b[3] = b[3].max(p[1]);
     }
     b
+}
+
+/// Rotates `p` by `rotation_deg` (counter-clockwise, about the origin) and then translates it by `t` (mm).
+pub fn rotate_translate(p: [f64; 2], rotation_deg: f64, t: [f64; 2]) -> [f64; 2] {
+    let (s, c) = rotation_sin_cos(rotation_deg);
+    [c * p[0] - s * p[1] + t[0], s * p[0] + c * p[1] + t[1]]
+}
+
+/// Sine and cosine of an angle in degrees, exact for multiples of 90 degrees so quarter turns keep
+/// coordinates bit-exact.
+pub fn rotation_sin_cos(rotation_deg: f64) -> (f64, f64) {
+    let r = rotation_deg.rem_euclid(360.0);
+    if r == 0.0 {
+        (0.0, 1.0)
+    } else if r == 90.0 {
+        (1.0, 0.0)
+    } else if r == 180.0 {
+        (0.0, -1.0)
+    } else if r == 270.0 {
+        (-1.0, 0.0)
+    } else {
+        r.to_radians().sin_cos()
+    }
+}
+
+/// A ring rotated by `rotation_deg` about the origin and then translated by `t` (mm).
+pub fn transform_ring(ring: &[[f64; 2]], rotation_deg: f64, t: [f64; 2]) -> Ring {
+    ring.iter()
+        .map(|&p| rotate_translate(p, rotation_deg, t))
+        .collect()
+}
+
+impl Polygon {
+    /// The polygon rotated by `rotation_deg` about the origin and then translated by `t` (mm).
+    pub fn transformed(&self, rotation_deg: f64, t: [f64; 2]) -> Polygon {
+        Polygon {
+            outer: transform_ring(&self.outer, rotation_deg, t),
+            holes: self
+                .holes
+                .iter()
+                .map(|h| transform_ring(h, rotation_deg, t))
+                .collect(),
+        }
+    }
+}
+
+/// Distance (mm) from point `p` to the segment `a`-`b`.
+pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = [a[0] + t * d[0] - p[0], a[1] + t * d[1] - p[1]];
+    (q[0] * q[0] + q[1] * q[1]).sqrt()
+}
+
+/// Whether the closed segments `a`-`b` and `c`-`d` share a point.
+pub fn segments_intersect(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    let orient = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| {
+        (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    };
+    let (d1, d2) = (orient(c, d, a), orient(c, d, b));
+    let (d3, d4) = (orient(a, b, c), orient(a, b, d));
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    // Collinear and touching cases: a zero distance from an endpoint decides.
+    point_segment_distance(a, c, d) == 0.0
+        || point_segment_distance(b, c, d) == 0.0
+        || point_segment_distance(c, a, b) == 0.0
+        || point_segment_distance(d, a, b) == 0.0
+}
+
+/// Distance (mm) between the segments `a`-`b` and `c`-`d` (0 when they cross or touch).
+pub fn segment_distance(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> f64 {
+    if segments_intersect(a, b, c, d) {
+        return 0.0;
+    }
+    point_segment_distance(a, c, d)
+        .min(point_segment_distance(b, c, d))
+        .min(point_segment_distance(c, a, b))
+        .min(point_segment_distance(d, a, b))
+}
+
+/// Minimum distance (mm) between the boundaries of two closed rings (0 when they cross or touch).
+///
+/// Brute force over all edge pairs, pruned by bounding boxes: meant for checks and tests, not for
+/// inner loops.
+pub fn ring_distance(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    let mut best = f64::INFINITY;
+    let (na, nb) = (a.len(), b.len());
+    for i in 0..na {
+        let (p, q) = (a[i], a[(i + 1) % na]);
+        let seg_box = [
+            p[0].min(q[0]),
+            p[1].min(q[1]),
+            p[0].max(q[0]),
+            p[1].max(q[1]),
+        ];
+        for j in 0..nb {
+            let (r, s) = (b[j], b[(j + 1) % nb]);
+            // Skip pairs whose boxes are already farther apart than the best distance found.
+            let gx = (r[0].min(s[0]) - seg_box[2]).max(seg_box[0] - r[0].max(s[0]));
+            let gy = (r[1].min(s[1]) - seg_box[3]).max(seg_box[1] - r[1].max(s[1]));
+            if gx.max(gy) >= best {
+                continue;
+            }
+            best = best.min(segment_distance(p, q, r, s));
+            if best == 0.0 {
+                return 0.0;
+            }
+        }
+    }
+    best
 }
 
 #[cfg(test)]
@@ -128,12 +252,32 @@ mod tests {
     fn area_centroid_and_containment() {
         let mut hole = square(1.0, 1.0, 1.0);
         hole.reverse();
-        let p = Polygon { outer: square(0.0, 0.0, 3.0), holes: vec![hole] };
+        let p = Polygon {
+            outer: square(0.0, 0.0, 3.0),
+            holes: vec![hole],
+        };
         assert_eq!(p.area(), 8.0);
         assert!(p.contains([0.5, 0.5]));
         assert!(!p.contains([1.5, 1.5]));
         let (a, c) = ring_moments(&square(2.0, 4.0, 2.0));
         assert_eq!(a, 4.0);
         assert_eq!(c, [3.0, 5.0]);
+    }
+
+    #[test]
+    fn quarter_turns_are_exact_and_distances_measure_gaps() {
+        assert_eq!(rotate_translate([1.0, 2.0], 90.0, [10.0, 0.0]), [8.0, 1.0]);
+        assert_eq!(
+            rotate_translate([1.0, 2.0], 180.0, [0.0, 0.0]),
+            [-1.0, -2.0]
+        );
+        let a = square(0.0, 0.0, 1.0);
+        let b = square(3.0, 0.5, 1.0);
+        assert!((ring_distance(&a, &b) - 2.0).abs() < 1e-12);
+        let c = square(0.5, 0.5, 1.0);
+        assert_eq!(ring_distance(&a, &c), 0.0);
+        // Diagonal gap between corners (1,1) and (2,2).
+        let d = square(2.0, 2.0, 1.0);
+        assert!((ring_distance(&a, &d) - 2f64.sqrt()).abs() < 1e-12);
     }
 }

@@ -12,6 +12,7 @@ pub mod fsutil;
 pub mod geom2d;
 pub mod job;
 pub mod mesh;
+pub mod nest;
 pub mod profiles;
 
 pub use error::{Error, Result};

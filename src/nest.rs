@@ -795,6 +795,43 @@ impl<'a> Nester<'a> {
     }
 }
 
+/// Synthetic layer-like parts for benchmarks and tests: `n` seeded blobs of 20-160 mm across,
+/// the larger ones hollowed to rings with 8-14 mm walls (like hollowed plywood layers), one per group.
+pub fn demo_parts(n: usize, seed: u64) -> Vec<NestPart> {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    (0..n)
+        .map(|i| {
+            let diameter = 20.0 + 140.0 * rng.random_range(0.0..1.0f64);
+            let r = 0.5 * diameter;
+            let lobes = rng.random_range(2..6) as f64;
+            let amp = rng.random_range(0.03..0.15f64);
+            let phase = rng.random_range(0.0..std::f64::consts::TAU);
+            let stretch = rng.random_range(0.7..1.0f64);
+            let shape = |scale: f64, k: usize, m: usize| {
+                let th = std::f64::consts::TAU * k as f64 / m as f64;
+                let rr = scale * (1.0 + amp * (lobes * th + phase).sin());
+                [r + rr * th.cos(), r + stretch * rr * th.sin()]
+            };
+            let m = 48;
+            let outer: Ring = (0..m).map(|k| shape(r / (1.0 + amp), k, m)).collect();
+            let wall = rng.random_range(8.0..14.0f64);
+            let holes = if diameter > 50.0 {
+                let inner_r = r / (1.0 + amp) - wall / stretch;
+                let mut h: Ring = (0..m).map(|k| shape(inner_r, k, m)).collect();
+                h.reverse();
+                vec![h]
+            } else {
+                vec![]
+            };
+            NestPart {
+                id: format!("L{:03}-A", i + 1),
+                group: i + 1,
+                polygon: Polygon { outer, holes },
+            }
+        })
+        .collect()
+}
+
 fn to_ext(ring: &Ring) -> ExtSPolygon {
     ExtSPolygon(ring.iter().map(|p| (p[0] as f32, p[1] as f32)).collect())
 }

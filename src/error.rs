@@ -32,10 +32,16 @@ pub enum Error {
 impl Error {
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io {
+            path: path.into(),
+            source,
+        }
     }
     /// A mesh error on `path`.
     pub fn mesh(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
-        Error::Mesh { path: path.into(), message: message.into() }
+        Error::Mesh {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 }

@@ -38,6 +38,7 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::geom2d::{Polygon, Ring, ring_bbox, ring_signed_area, transform_ring};
+use crate::job::{JobPart, Polyline, Sheet};
 use crate::profiles::SheetSize;
 use crate::{Error, Result};
 
@@ -793,6 +794,65 @@ impl<'a> Nester<'a> {
             sheets: layouts,
         }
     }
+}
+
+/// A job part with the polygon's outer ring as outer cut and its holes as inner cuts (part frame),
+/// no engraving or scoring yet.
+pub fn cut_job_part(id: &str, polygon: &Polygon) -> JobPart {
+    let closed = |r: &Ring| Polyline {
+        points: r.clone(),
+        closed: true,
+    };
+    JobPart {
+        id: id.to_string(),
+        nest_depth: 0,
+        engrave: vec![],
+        score: vec![],
+        inner: polygon.holes.iter().map(closed).collect(),
+        outer: vec![closed(&polygon.outer)],
+    }
+}
+
+/// The job sheets of a layout: `parts[i]` (the paths of part `i` in its own frame, the frame of
+/// its [`NestPart`] polygon) moved to its placement, with the placement's nest depth.
+pub fn job_sheets(layouts: &SheetLayouts, parts: &[JobPart]) -> Result<Vec<Sheet>> {
+    let mut out = Vec::with_capacity(layouts.sheets.len());
+    for s in &layouts.sheets {
+        let mut job_parts = Vec::with_capacity(s.placements.len());
+        for pl in &s.placements {
+            let src = parts.get(pl.part).ok_or_else(|| {
+                Error::Invalid(format!(
+                    "sheet {}: placement of part {} but only {} job parts given",
+                    s.index,
+                    pl.part,
+                    parts.len()
+                ))
+            })?;
+            let mv = |ls: &[Polyline]| -> Vec<Polyline> {
+                ls.iter()
+                    .map(|l| Polyline {
+                        points: transform_ring(&l.points, pl.rotation_deg, pl.translation_mm),
+                        closed: l.closed,
+                    })
+                    .collect()
+            };
+            job_parts.push(JobPart {
+                id: src.id.clone(),
+                nest_depth: pl.nest_depth,
+                engrave: mv(&src.engrave),
+                score: mv(&src.score),
+                inner: mv(&src.inner),
+                outer: mv(&src.outer),
+            });
+        }
+        out.push(Sheet {
+            index: s.index,
+            width_mm: layouts.width_mm,
+            height_mm: layouts.height_mm,
+            parts: job_parts,
+        });
+    }
+    Ok(out)
 }
 
 /// Synthetic layer-like parts for benchmarks and tests: `n` seeded blobs of 20-160 mm across,

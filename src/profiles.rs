@@ -12,7 +12,10 @@ use crate::{Error, Result};
 
 /// The profiles shipped in `profiles/`, as (file name, text).
 const BUILTIN: &[(&str, &str)] = &[
-    ("plywood-3mm.yaml", include_str!("../profiles/plywood-3mm.yaml")),
+    (
+        "plywood-3mm.yaml",
+        include_str!("../profiles/plywood-3mm.yaml"),
+    ),
     ("water.yaml", include_str!("../profiles/water.yaml")),
     ("seawater.yaml", include_str!("../profiles/seawater.yaml")),
 ];
@@ -226,7 +229,10 @@ fn validate(path: &Path, p: &Profile) -> Result<()> {
             if !(s.sheet.margin_mm >= 0.0)
                 || 2.0 * s.sheet.margin_mm >= s.sheet.width_mm.min(s.sheet.height_mm)
             {
-                return bad("sheet.margin_mm", "must be >= 0 and leave room on the sheet");
+                return bad(
+                    "sheet.margin_mm",
+                    "must be >= 0 and leave room on the sheet",
+                );
             }
             for (class, l) in &s.laser {
                 for (op, pass) in [("cut", l.cut), ("score", l.score), ("engrave", l.engrave)] {
@@ -269,21 +275,35 @@ mod tests {
     #[test]
     fn unknown_key_is_rejected_with_file_name() {
         let text = "name: x\nkind: fluid\ndensity_g_cm3: 1\ncolour: blue\n";
-        let e = parse_profile(Path::new("x.yaml"), text).unwrap_err().to_string();
+        let e = parse_profile(Path::new("x.yaml"), text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("x.yaml") && e.contains("colour"), "{e}");
     }
 
     #[test]
     fn bad_value_names_the_key() {
         let text = "name: x\nkind: fluid\ndensity_g_cm3: -1\n";
-        let e = parse_profile(Path::new("x.yaml"), text).unwrap_err().to_string();
+        let e = parse_profile(Path::new("x.yaml"), text)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("density_g_cm3"), "{e}");
     }
 
     #[test]
     fn wrong_kind_and_missing_name() {
         let c = Catalog { dir: None };
-        assert!(c.sheet("water").unwrap_err().to_string().contains("not a sheet"));
-        assert!(c.get("nope").unwrap_err().to_string().contains("plywood-3mm"));
+        assert!(
+            c.sheet("water")
+                .unwrap_err()
+                .to_string()
+                .contains("not a sheet")
+        );
+        assert!(
+            c.get("nope")
+                .unwrap_err()
+                .to_string()
+                .contains("plywood-3mm")
+        );
     }
 }

@@ -20,6 +20,7 @@
 //! on the budget or the machine; when the budget cuts the loop short, the report says so
 //! (`budget_exhausted`) and the result depends on how many iterations ran.
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -29,7 +30,8 @@ use jagua_rs::collision_detection::hazards::filter::NoFilter;
 use jagua_rs::entities::{Item, Layout};
 use jagua_rs::geometry::DTransformation;
 use jagua_rs::geometry::fail_fast::SPSurrogateConfig;
-use jagua_rs::geometry::geo_traits::Transformable;
+use jagua_rs::geometry::geo_traits::TransformableFrom;
+use jagua_rs::geometry::primitives::SPolygon;
 use jagua_rs::io::ext_repr::{
     ExtContainer, ExtItem, ExtOrientation, ExtRotation, ExtSPolygon, ExtShape,
 };
@@ -127,7 +129,7 @@ pub struct NestOptions {
 
 impl NestOptions {
     /// Defaults for a sheet: 2 mm spacing, quarter turns, part-in-part on, sequential order,
-    /// 20 improvement iterations within 30 s, seed 1.
+    /// 8 improvement iterations within 60 s, seed 1.
     pub fn new(sheet: SheetSize) -> Self {
         NestOptions {
             sheet,
@@ -136,8 +138,8 @@ impl NestOptions {
             rotation: RotationMode::Quarter,
             part_in_part: true,
             order: NestOrder::Sequential,
-            time_budget: Duration::from_secs(30),
-            improve_iterations: 20,
+            time_budget: Duration::from_secs(60),
+            improve_iterations: 8,
             seed: 1,
         }
     }
@@ -311,6 +313,11 @@ struct Prepared {
     area_mm2: f64,
     /// Per allowed rotation: angle (deg) and the rotated outer ring's bounding box.
     rotations: Vec<(f64, [f64; 4])>,
+    /// Scratch copy of the engine shape, transformed in place for each query.
+    buffer: RefCell<SPolygon>,
+    /// Radius of the engine shape's largest inscribed circle (mm): a region whose own inscribed
+    /// circle is smaller cannot hold the part.
+    inscribed_mm: f64,
 }
 
 /// A region parts can be placed in: a sheet's usable area or a placed part's hole.
@@ -324,6 +331,8 @@ struct Bin {
     depth: u32,
     /// Grid step of the candidate scan (mm).
     step_mm: f64,
+    /// Radius of the region's largest inscribed circle after the spacing offset (mm).
+    inscribed_mm: f64,
 }
 
 struct SheetState {
@@ -420,7 +429,11 @@ impl<'a> Nester<'a> {
                 .import_item(&ext, idx)
                 .map_err(|e| Error::Invalid(format!("part {}: outline rejected: {e}", part.id)))?;
             let (cx, cy) = item.shape_orig().pre_transform.translation();
+            let buffer = RefCell::new(item.shape_cd().as_ref().clone());
+            let inscribed_mm = f64::from(item.shape_cd().poi().radius);
             prepared.push(Prepared {
+                buffer,
+                inscribed_mm,
                 item,
                 centre: [-f64::from(cx), -f64::from(cy)],
                 footprint_mm2: ring_signed_area(outer).abs(),
@@ -516,6 +529,7 @@ impl<'a> Nester<'a> {
                 host: None,
                 depth: 0,
                 step_mm: (min_side / 60.0).clamp(1.0, 5.0),
+                inscribed_mm: f64::INFINITY,
             }],
             placements: Vec::new(),
         })
@@ -543,13 +557,15 @@ impl<'a> Nester<'a> {
             .ok()?;
         let b = ring_bbox(&ring);
         let min_side = (b[2] - b[0]).min(b[3] - b[1]);
+        let inscribed_mm = f64::from(container.outer_cd().poi().radius);
         Some(Bin {
+            inscribed_mm,
             layout: Layout::new(container),
             free_box: b,
             free_area_mm2: area,
             host: Some((pl.part, hole)),
             depth: pl.nest_depth + 1,
-            step_mm: (min_side / 40.0).clamp(0.5, 5.0),
+            step_mm: (min_side / 30.0).clamp(1.0, 5.0),
         })
     }
 
@@ -616,7 +632,11 @@ impl<'a> Nester<'a> {
         }
         bin_order.push(0);
         for b in bin_order {
-            if sheet.bins[b].free_area_mm2 < prep.footprint_mm2 {
+            let bin = &sheet.bins[b];
+            // The engine's inscribed circles are approximations: a 2% tolerance keeps the
+            // filter from rejecting a snug fit.
+            if bin.free_area_mm2 < prep.footprint_mm2 || prep.inscribed_mm > 1.02 * bin.inscribed_mm
+            {
                 continue;
             }
             if let Some((rot, t)) = self.find_position(&sheet.bins[b], part) {
@@ -655,11 +675,11 @@ impl<'a> Nester<'a> {
 
     fn feasible(&self, bin: &Bin, part: usize, rot: f64, t: [f64; 2]) -> bool {
         let dt = self.engine_pose(part, rot, t);
-        let shape = self.prepared[part]
-            .item
-            .shape_cd()
-            .transform_clone(&dt.compose());
-        !bin.layout.cde().detect_poly_collision(&shape, &NoFilter)
+        let prep = &self.prepared[part];
+        // Reuse one shape buffer per part: a fresh clone per query would dominate the run time.
+        let mut buf = prep.buffer.borrow_mut();
+        buf.transform_from(prep.item.shape_cd(), &dt.compose());
+        !bin.layout.cde().detect_poly_collision(&buf, &NoFilter)
     }
 
     /// Bottom-left search: the leftmost grid column holding a feasible pose, slid down and left,
@@ -667,10 +687,10 @@ impl<'a> Nester<'a> {
     fn find_position(&self, bin: &Bin, part: usize) -> Option<(f64, [f64; 2])> {
         let prep = &self.prepared[part];
         let fb = bin.free_box;
-        let step = bin.step_mm;
         let mut best: Option<((f64, f64), f64, [f64; 2])> = None;
         for &(rot, rb) in &prep.rotations {
             let (w, h) = (rb[2] - rb[0], rb[3] - rb[1]);
+            let step = bin.step_mm;
             let (x0, x1) = (fb[0], fb[2] - w);
             let (y0, y1) = (fb[1], fb[3] - h);
             if x1 < x0 || y1 < y0 {

@@ -157,7 +157,9 @@ fn draw_part(pm: &mut Pixmap, part: &JobPart, v: View) {
         stroke_lines(pm, part.paths(op), crate::svg_out::colour_rgb(op), w, v);
     }
     if let Some((c, clearance)) = label_spot(&outer, &holes) {
-        let h = (1.2 * clearance).min(8.0);
+        // Fit the text within about five clearances of length, so it stays mostly on the part.
+        let per_mm = crate::labels::text_width_mm(&part.id, 1.0).max(1e-9);
+        let h = (1.2 * clearance).min(8.0).min(5.0 * clearance / per_mm);
         if h * v.scale >= 4.0 {
             draw_label(pm, &part.id, c, h, v);
         }

@@ -1,0 +1,76 @@
+//! Nesting benchmark: 60 synthetic hollow layers (20-160 mm) on 600 x 300 mm sheets, with and
+//! without part-in-part, greedy only and with the improvement loop.
+//!
+//! Run: `cargo run --release --example nest_bench [-- --out DIR]` (DIR gets a PNG preview per sheet
+//! of the last configuration).
+
+use std::time::{Duration, Instant};
+
+use buoyant::nest::{NestOptions, NestOrder, cut_job_part, demo_parts, job_sheets, nest};
+use buoyant::profiles::SheetSize;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let out_dir = args
+        .iter()
+        .position(|a| a == "--out")
+        .and_then(|i| args.get(i + 1))
+        .cloned();
+    let seed = 2026;
+    let parts = demo_parts(60, seed);
+    println!("60 demo parts (seed {seed}), sheets 600 x 300 mm, margin 5 mm, spacing 2 mm");
+    let mut last = None;
+    for (part_in_part, order, iterations) in [
+        (false, NestOrder::Sequential, 0),
+        (true, NestOrder::Sequential, 0),
+        (false, NestOrder::Sequential, 8),
+        (true, NestOrder::Sequential, 8),
+        (true, NestOrder::Interleave, 8),
+    ] {
+        let mut o = NestOptions::new(SheetSize {
+            width_mm: 600.0,
+            height_mm: 300.0,
+            margin_mm: 5.0,
+        });
+        o.part_in_part = part_in_part;
+        o.order = order;
+        o.improve_iterations = iterations;
+        o.time_budget = Duration::from_secs(120);
+        o.seed = 1;
+        let t = Instant::now();
+        let out = nest(&parts, &o)?;
+        let r = &out.report;
+        let util: Vec<String> = r
+            .utilisation
+            .iter()
+            .map(|u| format!("{:.0}%", 100.0 * u))
+            .collect();
+        println!(
+            "part-in-part {:<5} order {:<10} iterations {:>2}: sheets {} (lower bound {}), in holes {:>2}, \
+             utilisation [{}], time {:.2} s",
+            part_in_part,
+            format!("{order:?}"),
+            r.iterations,
+            r.sheets_used,
+            r.lower_bound,
+            r.parts_in_holes,
+            util.join(" "),
+            t.elapsed().as_secs_f64()
+        );
+        last = Some(out);
+    }
+    if let (Some(dir), Some(layouts)) = (out_dir, last) {
+        let jp: Vec<_> = parts
+            .iter()
+            .map(|p| cut_job_part(&p.id, &p.polygon))
+            .collect();
+        for sheet in job_sheets(&layouts, &jp)? {
+            let path =
+                std::path::Path::new(&dir).join(format!("bench-sheet-{:02}.png", sheet.index));
+            std::fs::create_dir_all(&dir)?;
+            std::fs::write(&path, buoyant::png_out::sheet_png(&sheet, 2.0)?)?;
+            println!("wrote {}", path.display());
+        }
+    }
+    Ok(())
+}

@@ -26,9 +26,43 @@ pub fn layer_aci(op: Operation) -> u8 {
     }
 }
 
-/// The drawing of one sheet.
-pub fn sheet_drawing(sheet: &Sheet) -> Drawing {
+/// A fixed wall-clock time (2000-01-01 12:00) for the header dates, so files do not change with
+/// the clock or the time zone.
+fn fixed_local_time() -> chrono::DateTime<chrono::Local> {
+    use chrono::TimeZone;
+    let naive = chrono::NaiveDate::from_ymd_opt(2000, 1, 1)
+        .and_then(|d| d.and_hms_opt(12, 0, 0))
+        .unwrap_or_default();
+    chrono::Local
+        .from_local_datetime(&naive)
+        .earliest()
+        .unwrap_or_else(|| chrono::Local.timestamp_opt(946_728_000, 0).unwrap())
+}
+
+/// A stable GUID for a sheet (FNV-1a of job name and sheet number), in place of the crate's
+/// random ones.
+fn sheet_guid(job_name: &str, sheet: usize, salt: u8) -> uuid::Uuid {
+    let mut h: u128 = 0x6c62_272e_07bb_0142_62b8_2175_6295_c58d;
+    for b in job_name.bytes().chain(sheet.to_le_bytes()).chain([salt]) {
+        h ^= u128::from(b);
+        h = h.wrapping_mul(0x0000_0000_0100_0000_0000_0000_0000_013B);
+    }
+    uuid::Uuid::from_u128(h)
+}
+
+/// The drawing of one sheet of the job called `job_name`.
+pub fn sheet_drawing(job_name: &str, sheet: &Sheet) -> Drawing {
     let mut d = Drawing::new();
+    // The crate stamps the current time and random GUIDs; fixed values keep output reproducible.
+    let t = fixed_local_time();
+    d.header.creation_date = t;
+    d.header.update_date = t;
+    d.header.creation_date_universal = t.with_timezone(&chrono::Utc);
+    d.header.update_date_universal = t.with_timezone(&chrono::Utc);
+    d.header.time_in_drawing = std::time::Duration::ZERO;
+    d.header.user_elapsed_timer = std::time::Duration::ZERO;
+    d.header.fingerprint_guid = sheet_guid(job_name, sheet.index, 0);
+    d.header.version_guid = sheet_guid(job_name, sheet.index, 1);
     d.header.version = AcadVersion::R2000;
     d.header.default_drawing_units = Units::Millimeters;
     d.header.drawing_units = DrawingUnits::Metric;
@@ -65,16 +99,16 @@ pub fn sheet_drawing(sheet: &Sheet) -> Drawing {
     d
 }
 
-/// The DXF bytes of one sheet.
-pub fn sheet_dxf(sheet: &Sheet) -> Result<Vec<u8>> {
+/// The DXF bytes of one sheet of the job called `job_name`.
+pub fn sheet_dxf(job_name: &str, sheet: &Sheet) -> Result<Vec<u8>> {
     let mut buf = Vec::new();
-    sheet_drawing(sheet)
+    sheet_drawing(job_name, sheet)
         .save(&mut buf)
         .map_err(|e| Error::Invalid(format!("DXF of sheet {}: {e}", sheet.index)))?;
     Ok(buf)
 }
 
 /// Writes one sheet's DXF to `path` (atomically).
-pub fn write_sheet_dxf(path: &Path, _job: &Job, sheet: &Sheet) -> Result<()> {
-    crate::fsutil::write_atomic(path, &sheet_dxf(sheet)?)
+pub fn write_sheet_dxf(path: &Path, job: &Job, sheet: &Sheet) -> Result<()> {
+    crate::fsutil::write_atomic(path, &sheet_dxf(&job.name, sheet)?)
 }

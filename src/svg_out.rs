@@ -150,6 +150,27 @@ pub fn write_sheet_svg(path: &Path, job: &Job, sheet: &Sheet) -> Result<()> {
     crate::fsutil::write_atomic(path, sheet_svg(job, sheet).as_bytes())
 }
 
+/// Writes `<stem>.svg`, `<stem>.dxf` and `<stem>.png` (preview at `png_px_per_mm`) for every sheet
+/// of `job` into `dir` (see [`sheet_file_stem`]); returns the paths written, sheet by sheet.
+pub fn write_sheet_outputs(
+    dir: &Path,
+    job: &Job,
+    png_px_per_mm: f64,
+) -> Result<Vec<std::path::PathBuf>> {
+    let mut written = Vec::new();
+    for sheet in &job.sheets {
+        let stem = sheet_file_stem(job, sheet);
+        let svg = dir.join(format!("{stem}.svg"));
+        write_sheet_svg(&svg, job, sheet)?;
+        let dxf = dir.join(format!("{stem}.dxf"));
+        crate::dxf_out::write_sheet_dxf(&dxf, job, sheet)?;
+        let png = dir.join(format!("{stem}.png"));
+        crate::png_out::write_sheet_png(&png, job, sheet, png_px_per_mm)?;
+        written.extend([svg, dxf, png]);
+    }
+    Ok(written)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

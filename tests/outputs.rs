@@ -348,3 +348,21 @@ fn small_sheet_svg_matches_golden() {
     // y flipped: the frame's lower-left (10, 10) is written as (10, 60) in a 70 mm tall sheet.
     assert!(got.contains("M10 60 L60 60 L60 10 L10 10 Z"), "{got}");
 }
+
+#[test]
+fn sheet_outputs_are_named_per_sheet_and_byte_identical_on_rerun() {
+    let job = nested_job(25);
+    let (a, b) = (tmp(), tmp());
+    let wa = buoyant::svg_out::write_sheet_outputs(a.path(), &job, 1.0).unwrap();
+    let wb = buoyant::svg_out::write_sheet_outputs(b.path(), &job, 1.0).unwrap();
+    assert_eq!(wa.len(), 3 * job.sheets.len());
+    assert!(wa[0].ends_with("demo-sheet-01.svg") && wa[1].ends_with("demo-sheet-01.dxf"));
+    for (x, y) in wa.iter().zip(&wb) {
+        assert_eq!(
+            std::fs::read(x).unwrap(),
+            std::fs::read(y).unwrap(),
+            "{}",
+            x.display()
+        );
+    }
+}

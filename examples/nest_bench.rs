@@ -1,11 +1,12 @@
 //! Nesting benchmark: 60 synthetic hollow layers (20-160 mm) on 600 x 300 mm sheets, with and
 //! without part-in-part, greedy only and with the improvement loop.
 //!
-//! Run: `cargo run --release --example nest_bench [-- --out DIR]` (DIR gets a PNG preview per sheet
-//! of the last configuration).
+//! Run: `cargo run --release --example nest_bench [-- --quick] [--out DIR]`: `--quick` skips the
+//! improvement runs; DIR gets the SVG, DXF and PNG of every sheet of the last configuration.
 
 use std::time::{Duration, Instant};
 
+use buoyant::job::Job;
 use buoyant::nest::{NestOptions, NestOrder, cut_job_part, demo_parts, job_sheets, nest};
 use buoyant::profiles::SheetSize;
 
@@ -19,6 +20,7 @@ fn main() -> anyhow::Result<()> {
     let seed = 2026;
     let parts = demo_parts(60, seed);
     println!("60 demo parts (seed {seed}), sheets 600 x 300 mm, margin 5 mm, spacing 2 mm");
+    let quick = args.iter().any(|a| a == "--quick");
     let mut last = None;
     for (part_in_part, order, iterations) in [
         (false, NestOrder::Sequential, 0),
@@ -27,6 +29,9 @@ fn main() -> anyhow::Result<()> {
         (true, NestOrder::Sequential, 8),
         (true, NestOrder::Interleave, 8),
     ] {
+        if quick && iterations > 0 {
+            continue;
+        }
         let mut o = NestOptions::new(SheetSize {
             width_mm: 600.0,
             height_mm: 300.0,
@@ -64,11 +69,12 @@ fn main() -> anyhow::Result<()> {
             .iter()
             .map(|p| cut_job_part(&p.id, &p.polygon))
             .collect();
-        for sheet in job_sheets(&layouts, &jp)? {
-            let path =
-                std::path::Path::new(&dir).join(format!("bench-sheet-{:02}.png", sheet.index));
-            std::fs::create_dir_all(&dir)?;
-            std::fs::write(&path, buoyant::png_out::sheet_png(&sheet, 2.0)?)?;
+        let job = Job {
+            name: "bench".into(),
+            material: "plywood-3mm".into(),
+            sheets: job_sheets(&layouts, &jp)?,
+        };
+        for path in buoyant::svg_out::write_sheet_outputs(std::path::Path::new(&dir), &job, 2.0)? {
             println!("wrote {}", path.display());
         }
     }

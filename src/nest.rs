@@ -279,15 +279,24 @@ pub fn nest(parts: &[NestPart], opts: &NestOptions) -> Result<SheetLayouts> {
             break;
         }
         iterations += 1;
-        // Perturb the best order: move one part earlier, or swap two parts.
+        // Perturb the best order. Emptying the last sheet is what saves a sheet, so most moves
+        // take a part from the last sheet to an earlier place in the order; the rest swap two parts.
         let mut order = best_order.clone();
-        let i = rng.random_range(0..n);
-        let j = rng.random_range(0..n);
-        if rng.random_range(0..2) == 0 {
-            let (a, b) = (i.min(j), i.max(j));
-            let p = order.remove(b);
-            order.insert(a, p);
+        let last: Vec<usize> = best
+            .last()
+            .map(|s| s.placements.iter().map(|p| p.part).collect())
+            .unwrap_or_default();
+        if best.len() >= 2 && !last.is_empty() && rng.random_range(0..4) != 0 {
+            let part = last[rng.random_range(0..last.len())];
+            let from = order.iter().position(|&q| q == part).unwrap_or(0);
+            if from > 0 {
+                let to = rng.random_range(0..from);
+                let p = order.remove(from);
+                order.insert(to, p);
+            }
         } else {
+            let i = rng.random_range(0..n);
+            let j = rng.random_range(0..n);
             order.swap(i, j);
         }
         let cand = nester.greedy(&order, n_interleave)?;
@@ -676,10 +685,16 @@ impl<'a> Nester<'a> {
     fn feasible(&self, bin: &Bin, part: usize, rot: f64, t: [f64; 2]) -> bool {
         let dt = self.engine_pose(part, rot, t);
         let prep = &self.prepared[part];
+        let tf = dt.compose();
+        let cde = bin.layout.cde();
+        // The engine's fail-fast poles reject most colliding poses before any edge test.
+        if cde.detect_surrogate_collision(prep.item.shape_cd().surrogate(), &tf, &NoFilter) {
+            return false;
+        }
         // Reuse one shape buffer per part: a fresh clone per query would dominate the run time.
         let mut buf = prep.buffer.borrow_mut();
-        buf.transform_from(prep.item.shape_cd(), &dt.compose());
-        !bin.layout.cde().detect_poly_collision(&buf, &NoFilter)
+        buf.transform_from(prep.item.shape_cd(), &tf);
+        !cde.detect_poly_collision(&buf, &NoFilter)
     }
 
     /// Bottom-left search: the leftmost grid column holding a feasible pose, slid down and left,

@@ -16,7 +16,7 @@
 //! ([`slack_mm`]) and the final poses are computed in `f64`.
 //!
 //! Determinism: the same parts, options and seed give the same layout. The time budget only caps the
-//! improvement loop: when `improve_iterations` all finish within the budget the result does not depend
+//! improvement loop (checked between iterations): when `improve_iterations` all finish within the budget the result does not depend
 //! on the budget or the machine; when the budget cuts the loop short, the report says so
 //! (`budget_exhausted`) and the result depends on how many iterations ran.
 
@@ -119,7 +119,8 @@ pub struct NestOptions {
     pub part_in_part: bool,
     /// How consecutive groups are spread over sheets.
     pub order: NestOrder,
-    /// Wall-time cap of the improvement loop.
+    /// Wall-time cap of the improvement loop, checked between iterations (a greedy pass in flight
+    /// finishes; the first greedy pass always runs).
     pub time_budget: Duration,
     /// How many reorderings the improvement loop tries (0: greedy only).
     pub improve_iterations: usize,
@@ -380,12 +381,15 @@ impl<'a> Nester<'a> {
         let sep = spacing + slack_mm(spacing);
         let importer = Importer::new(
             CDEConfig {
+                // Few fail-fast poles: generating many costs more than they save here.
                 item_surrogate_config: SPSurrogateConfig {
-                    n_pole_limits: [(64, 0.0), (16, 0.75), (8, 0.90)],
+                    n_pole_limits: [(4, 0.0), (4, 0.75), (4, 0.90)],
                     ff_pole_area_ratio: 0.5,
                 },
             },
-            None,
+            // Simplification is conservative (items only grow, containers only shrink) and cuts
+            // the vertex count of the engine's round-joined offsets.
+            Some(0.001),
             None,
         )
         .with_min_item_separation(sep as f32)

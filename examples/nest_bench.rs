@@ -25,9 +25,9 @@ fn main() -> anyhow::Result<()> {
     for (part_in_part, order, iterations) in [
         (false, NestOrder::Sequential, 0),
         (true, NestOrder::Sequential, 0),
-        (false, NestOrder::Sequential, 8),
-        (true, NestOrder::Sequential, 8),
-        (true, NestOrder::Interleave, 8),
+        (false, NestOrder::Sequential, 20),
+        (true, NestOrder::Sequential, 20),
+        (true, NestOrder::Interleave, 20),
     ] {
         if quick && iterations > 0 {
             continue;

@@ -130,7 +130,7 @@ pub struct NestOptions {
 
 impl NestOptions {
     /// Defaults for a sheet: 2 mm spacing, quarter turns, part-in-part on, sequential order,
-    /// 8 improvement iterations within 60 s, seed 1.
+    /// 20 improvement iterations within 60 s, seed 1.
     pub fn new(sheet: SheetSize) -> Self {
         NestOptions {
             sheet,
@@ -140,7 +140,7 @@ impl NestOptions {
             part_in_part: true,
             order: NestOrder::Sequential,
             time_budget: Duration::from_secs(60),
-            improve_iterations: 8,
+            improve_iterations: 20,
             seed: 1,
         }
     }
@@ -287,7 +287,14 @@ pub fn nest(parts: &[NestPart], opts: &NestOptions) -> Result<SheetLayouts> {
             .last()
             .map(|s| s.placements.iter().map(|p| p.part).collect())
             .unwrap_or_default();
-        if best.len() >= 2 && !last.is_empty() && rng.random_range(0..4) != 0 {
+        if iterations == 1 && best.len() >= 2 {
+            // First try: every part of the last sheet goes first, where room is plenty.
+            order.retain(|q| !last.contains(q));
+            let mut front = last.clone();
+            front.sort_by_key(|q| best_order.iter().position(|x| x == q));
+            front.extend(order);
+            order = front;
+        } else if best.len() >= 2 && !last.is_empty() && rng.random_range(0..4) != 0 {
             let part = last[rng.random_range(0..last.len())];
             let from = order.iter().position(|&q| q == part).unwrap_or(0);
             if from > 0 {

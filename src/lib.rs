@@ -7,16 +7,32 @@
 //! Units inside the library: millimetres, grams, newtons. Every public name or doc that carries a
 //! unit says which.
 
+// Numeric kernels index several parallel arrays by one counter, and `!(x > 0.0)` is how we
+// reject NaN along with non-positive values: both lints fight the clearer form here.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod analyze;
+pub mod dsu;
 pub mod dxf_out;
 pub mod error;
 pub mod fsutil;
 pub mod geom2d;
+pub mod hydrostatics;
 pub mod job;
 pub mod labels;
+pub mod lp;
+pub mod mctet;
 pub mod mesh;
 pub mod nest;
 pub mod png_out;
+pub mod pose;
+pub mod print3d;
 pub mod profiles;
+pub mod report;
+pub mod shapes;
+pub mod stability;
 pub mod svg_out;
+pub mod timings;
+pub mod voxel;
 
 pub use error::{Error, Result};

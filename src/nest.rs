@@ -268,6 +268,15 @@ pub fn nest(parts: &[NestPart], opts: &NestOptions) -> Result<SheetLayouts> {
     }
     let mut best_order = base_order.clone();
     let mut best = nester.greedy(&base_order, n_interleave)?;
+    if n_interleave > 0 && best.len() > n_interleave {
+        // Spreading over N sheets overflowed onto another: spreading over N + 1 from the start
+        // uses no more sheets and keeps them balanced, which is what interleaving is for.
+        let wider = nester.greedy(&base_order, n_interleave + 1)?;
+        if wider.len() <= best.len() {
+            best = wider;
+            n_interleave += 1;
+        }
+    }
     let mut best_score = nester.score(&best);
 
     let mut rng = rand_pcg::Pcg64::seed_from_u64(opts.seed);

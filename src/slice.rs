@@ -1139,4 +1139,29 @@ pub(crate) mod tests {
             "seed {seed:#x}: no touching case was exercised"
         );
     }
+
+    #[test]
+    fn sliced_stack_runs_through_the_hydrostatics_like_the_mesh() {
+        use crate::hydrostatics::hydrostatics;
+        use crate::mesh::Mesh;
+        let (v, f) = load_stl("spot.stl", 100.0);
+        let src = std::path::Path::new("spot.stl");
+        let (mesh, _) = Mesh::from_indexed(v.clone(), f.clone(), src).unwrap();
+        let h = 0.4 * v.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
+        let exact = hydrostatics(&mesh, h);
+        for dir in [[0.0, 0.0, 1.0], [0.3, -0.2, 1.0]] {
+            let s = slice(&v, &f, dir, 3.175).unwrap();
+            let (mv, mf) = s.to_mesh().unwrap();
+            let (stack, warnings) = Mesh::from_indexed(mv, mf, src).unwrap();
+            assert!(warnings.is_empty(), "{dir:?}: {warnings:?}");
+            let hs = hydrostatics(&stack, h);
+            let rel =
+                (hs.displaced_volume_mm3 - exact.displaced_volume_mm3) / exact.displaced_volume_mm3;
+            assert!(rel.abs() < 0.02, "{dir:?}: displaced volume off by {rel}");
+            for k in 0..3 {
+                let d = hs.center_of_buoyancy_mm[k] - exact.center_of_buoyancy_mm[k];
+                assert!(d.abs() < 1.0, "{dir:?}: C_B[{k}] off by {d} mm");
+            }
+        }
+    }
 }

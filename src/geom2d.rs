@@ -321,6 +321,8 @@ pub const ROUND_JOIN_STEP_RAD: f64 = std::f64::consts::PI / 64.0;
 /// wall; the offset is enlarged by that factor plus a few grid steps so that the guarantee holds
 /// exactly: every point of the result is at least `distance_mm` from the boundary of `mp`, and at
 /// most `distance_mm / cos(step / 2) + 4 grid steps` (about 1.0003 times) on the arcs.
+/// The offset is built with i_overlay's float construction math (its integer mode keeps only
+/// ~14 bits of edge direction); results are deterministic on one platform.
 pub fn inset(grid: &Grid, mp: &[Polygon], distance_mm: f64) -> MultiPolygon {
     use i_overlay::mesh::float::outline::offset::OutlineOffset;
     use i_overlay::mesh::float::style::{LineJoin, OutlineStyle};

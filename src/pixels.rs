@@ -7,6 +7,8 @@
 //! After the optimiser decides which pixels go, [`cut_layers`] turns them into cut contours.
 
 use rayon::prelude::*;
+use rustc_hash::FxHashSet;
+use serde::{Deserialize, Serialize};
 
 use crate::geom2d::{self, BoolOp, Fill, MultiPolygon, Polygon};
 use crate::regions::Regions;
@@ -20,7 +22,7 @@ pub const MIN_PIXEL_FRACTION: f64 = 1e-9;
 const MAX_CELLS: f64 = 5e7;
 
 /// One fill variable: the part of a pixel square inside a layer's cuttable region.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pixel {
     /// Layer index (0 = bottom).
     pub layer: u32,
@@ -316,7 +318,7 @@ fn pixelize(mp: &[Polygon], p: f64) -> Vec<Cell> {
 }
 
 /// The cut of one layer after rounding.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LayerCut {
     /// Closed cut contours (mm, layer frame): removed pixels merged and clipped to `C_i`, plus any
     /// loose island of wood they enclosed.
@@ -403,8 +405,23 @@ pub fn cut_layers(
                 Fill::NonZero,
             );
             let remaining = geom2d::boolean(g, a, &cutout, BoolOp::Difference);
+            // The cut never reaches A's boundary, so a component attached to the wall keeps whole
+            // rings of A, vertices included; only the others need the exact containment test.
+            let a_vertices: FxHashSet<(u64, u64)> = geom2d::rings(a)
+                .iter()
+                .flat_map(|r| r.iter())
+                .map(|p| (p[0].to_bits(), p[1].to_bits()))
+                .collect();
             let (mut parts, mut islands) = (Vec::new(), Vec::new());
             for comp in remaining {
+                let on_wall = geom2d::rings(std::slice::from_ref(&comp))
+                    .iter()
+                    .flat_map(|r| r.iter())
+                    .any(|p| a_vertices.contains(&(p[0].to_bits(), p[1].to_bits())));
+                if on_wall {
+                    parts.push(comp);
+                    continue;
+                }
                 let outside =
                     geom2d::boolean(g, std::slice::from_ref(&comp), c, BoolOp::Difference);
                 if geom2d::multi_area(&outside) < ISLAND_TOLERANCE_MM2 {

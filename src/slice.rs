@@ -136,6 +136,9 @@ pub struct Slices {
     layers: Vec<MultiPolygon>,
 }
 
+/// Most layers a stack may have; more means a unit mistake, and would exhaust memory.
+const MAX_LAYERS: usize = 100_000;
+
 /// One directed piece of a cross-section, keyed by the mesh edges it starts and ends on.
 struct Seg {
     start_key: (u32, u32),
@@ -195,7 +198,14 @@ pub fn slice(
             "the mesh is flat along the slice direction: nothing to slice".into(),
         ));
     }
-    let n_layers = ((extent / thickness_mm) * (1.0 - 1e-9)).ceil().max(1.0) as usize;
+    let n_layers = ((extent / thickness_mm) * (1.0 - 1e-9)).ceil().max(1.0);
+    if n_layers > MAX_LAYERS as f64 {
+        return Err(Error::Invalid(format!(
+            "a {extent:.1} mm tall model in {thickness_mm} mm layers needs {n_layers:.0} layers \
+             (more than {MAX_LAYERS}); check --thickness and the model's units"
+        )));
+    }
+    let n_layers = n_layers as usize;
     let grid = Grid::covering(max_abs);
     let mid = |i: usize| s0 + (i as f64 + 0.5) * thickness_mm;
 
@@ -923,6 +933,18 @@ pub(crate) mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("vertex 99")
+        );
+        let (v, f) = box_mesh(1.0, 1.0, 1.0);
+        let e = slice(&v, &f, [0.0, 0.0, 1.0], 1e-6)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--thickness") && e.contains("layers"), "{e}");
+        let flat = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        assert!(
+            slice(&flat, &[[0, 1, 2], [0, 2, 1]], [0.0, 0.0, 1.0], 1.0)
+                .unwrap_err()
+                .to_string()
+                .contains("flat")
         );
     }
 

@@ -342,7 +342,7 @@ fn chain(segs: &[Seg]) -> std::result::Result<Vec<Vec<[f64; 2]>>, (u32, u32)> {
 }
 
 impl Slices {
-    /// A stack from given outlines (layer coordinates, mm), normalised as [`slice`] does; for
+    /// A stack from given outlines (layer coordinates, mm), normalised as [`slice()`] does; for
     /// synthetic stacks and tests. Fails on a bad direction, thickness or coordinate.
     pub fn from_outlines(
         dir: [f64; 3],

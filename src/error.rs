@@ -9,12 +9,12 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file involved.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (shown in the message, so not chained again).
+        error: std::io::Error,
     },
     /// A mesh file could not be read or is not a valid closed solid.
     #[error("{path}: {message}")]
@@ -27,6 +27,18 @@ pub enum Error {
     /// A command-line value or option combination is invalid.
     #[error("{0}")]
     Invalid(String),
+    /// A serial port could not be opened or failed.
+    #[error("serial port {port}: {message}")]
+    Port {
+        /// The device path (or `sim`).
+        port: String,
+        /// What went wrong and what to check.
+        message: String,
+    },
+    /// Streaming to the controller stopped: an error, alarm, interrupt or lost link. The message
+    /// names the line, GRBL's meaning and how to resume.
+    #[error("{0}")]
+    Stream(String),
 }
 
 impl Error {
@@ -34,7 +46,7 @@ impl Error {
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            error: source,
         }
     }
     /// A mesh error on `path`.

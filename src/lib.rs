@@ -12,16 +12,21 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod analyze;
+pub mod design;
 pub mod dsu;
 pub mod error;
 pub mod fsutil;
+pub mod gcode;
 pub mod geom2d;
+pub mod grbl_sim;
 pub mod hydrostatics;
 pub mod job;
 pub mod lp;
+pub mod machine;
 pub mod mctet;
 pub mod mesh;
 pub mod pixels;
+pub mod port;
 pub mod pose;
 pub mod print3d;
 pub mod profiles;
@@ -30,7 +35,9 @@ pub mod report;
 pub mod shapes;
 pub mod slice;
 pub mod stability;
+pub mod stream;
 pub mod timings;
+pub mod verify;
 pub mod voxel;
 
 pub use error::{Error, Result};

@@ -1,0 +1,346 @@
+//! `buoyant design`: decide which part of each plywood layer to cut away so the stack floats as
+//! asked and stays watertight (paper Sec. 4, 7.1-7.3), and write `design.json`.
+//!
+//! Stages: posed mesh -> [`Slices`] (mid-plane sections) -> hydrostatics of the sliced object (the
+//! stack of prisms as a closed mesh, so cavities and tilted layers are exact) -> [`Regions`]
+//! (Eq. 10) -> [`FillGrid`] (pixels of C_i) -> the LP -> rounding -> cut-outs and parts per layer.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::analyze::AnalyzeOptions;
+use crate::geom2d::{MultiPolygon, ring_moments};
+use crate::hydrostatics::{Hydrostatics, hydrostatics, solid_mass};
+use crate::lp::{self, FillProblem, FillVar, PointMass, Target};
+use crate::mesh::{self, Mesh};
+use crate::pixels::{FillGrid, cut_layers};
+use crate::pose;
+use crate::profiles::Catalog;
+use crate::regions::Regions;
+use crate::report::{DesignReport, Process, explain};
+use crate::slice;
+use crate::timings::Timings;
+use crate::{Error, Result};
+
+/// Format version of `design.json`.
+pub const DESIGN_VERSION: u32 = 1;
+
+/// What to design.
+#[derive(Debug, Clone)]
+pub struct DesignOptions {
+    /// Mesh units, pose, waterline and fluid density (`density_g_cm3` is ignored).
+    pub model: AnalyzeOptions,
+    /// Sheet material profile name.
+    pub material: String,
+    /// Measured sheet thickness overriding the profile's (mm).
+    pub thickness_mm: Option<f64>,
+    /// Slice direction in the posed frame (need not be unit).
+    pub slice_dir: [f64; 3],
+    /// Minimum side wall T_wall (mm).
+    pub wall_mm: f64,
+    /// Minimum overlap between neighbouring layers T_overlap (mm), <= T_wall.
+    pub overlap_mm: f64,
+    /// Pixel size of the fill variables (mm).
+    pub pixel_mm: f64,
+    /// Output folder for design.json.
+    pub out: PathBuf,
+}
+
+/// One layer of the design, in its layer frame (mm).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LayerDesign {
+    /// 0 = bottom of the stack.
+    pub index: usize,
+    /// The layer spans s in [s_mm[0], s_mm[1]] along the slice direction (mm).
+    pub s_mm: [f64; 2],
+    /// A_i: the section at the mid-plane.
+    pub outline: MultiPolygon,
+    /// C_i: where cutting keeps the object watertight.
+    pub region: MultiPolygon,
+    /// The cut-outs (closed contours inside C_i).
+    pub cutout: MultiPolygon,
+    /// What is left: A_i minus the cut-outs; each polygon is one piece of wood.
+    pub parts: MultiPolygon,
+    /// Loose islands removed with the cut-out (mm2).
+    pub removed_island_mm2: f64,
+    /// Mass of the layer as cut (g).
+    pub mass_g: f64,
+}
+
+/// The slicing frame, so later stages can map layer coordinates to the posed world frame.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SliceFrame {
+    /// Slice direction n (unit, posed frame).
+    pub n: [f64; 3],
+    /// First layer axis u (unit, posed frame).
+    pub u: [f64; 3],
+    /// Second layer axis v (unit, posed frame).
+    pub v: [f64; 3],
+    /// Start of the stack along n (mm).
+    pub s0_mm: f64,
+    /// Layer thickness (mm).
+    pub thickness_mm: f64,
+}
+
+/// Everything later stages need, as written to `design.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DesignFile {
+    /// Format version.
+    pub version: u32,
+    /// Model name (the mesh file's stem).
+    pub name: String,
+    /// Mesh file as given.
+    pub mesh: String,
+    /// Material profile name.
+    pub material: String,
+    /// Material density (g/cm3).
+    pub density_g_cm3: f64,
+    /// Its standard deviation between sheets (g/cm3).
+    pub density_std_g_cm3: f64,
+    /// Fluid density (g/cm3).
+    pub fluid_density_g_cm3: f64,
+    /// Rotation from the model frame to the posed frame (row-major).
+    pub rotation: [[f64; 3]; 3],
+    /// Scale applied after unit conversion.
+    pub scale: f64,
+    /// Height of the posed model (mm).
+    pub posed_height_mm: f64,
+    /// Waterline above the lowest point (mm).
+    pub waterline_mm: f64,
+    /// Slicing frame.
+    pub frame: SliceFrame,
+    /// T_wall (mm).
+    pub wall_mm: f64,
+    /// T_overlap (mm).
+    pub overlap_mm: f64,
+    /// Pixel size (mm).
+    pub pixel_mm: f64,
+    /// Hydrostatics of the sliced object at the waterline.
+    pub hydrostatics: Hydrostatics,
+    /// Displaced volume of the input mesh itself, for comparison (mm3).
+    pub mesh_displaced_volume_mm3: f64,
+    /// The layers.
+    pub layers: Vec<LayerDesign>,
+    /// The report.
+    pub report: DesignReport,
+}
+
+/// Run the design; writes `OUT/design.json` atomically and returns its content.
+pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Result<DesignFile> {
+    let sheet = Catalog::new(None).sheet(&opts.material)?;
+    let t = opts.thickness_mm.unwrap_or(sheet.thickness_mm);
+    if !(t > 0.0 && t.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--thickness {t} must be a positive thickness in mm"
+        )));
+    }
+    crate::regions::validate_thicknesses(opts.wall_mm, opts.overlap_mm)?;
+    let rho = sheet.density_g_cm3;
+    let m = &opts.model;
+    let Some(w) = m.waterline else {
+        return Err(Error::Invalid("give --waterline (e.g. 40% or 35mm)".into()));
+    };
+    let loaded = mesh::load(path, m.units)?;
+    let posed = pose::pose(&loaded.mesh, &m.pose)?;
+    let h = w.resolve_mm(posed.height_mm());
+    timings.lap("load + pose");
+    let slices = slice::slice(
+        posed.mesh().vertices(),
+        posed.mesh().faces(),
+        opts.slice_dir,
+        t,
+    )?;
+    timings.lap("slice");
+    let (sv, sf) = slices.to_mesh()?;
+    let (stack, _) = Mesh::from_indexed(sv, sf, Path::new("<sliced object>"))?;
+    let hs = hydrostatics(&stack, h);
+    let mesh_hs = hydrostatics(posed.mesh(), h);
+    if hs.displaced_volume_mm3 <= 0.0 {
+        return Err(Error::Invalid(format!(
+            "--waterline {h:.3} mm leaves nothing of the sliced object under water"
+        )));
+    }
+    let target = Target {
+        mass_g: hs.displaced_volume_mm3 * m.fluid_density_g_cm3 / 1000.0,
+        center_xy_mm: [hs.center_of_buoyancy_mm[0], hs.center_of_buoyancy_mm[1]],
+        metacenter_z_mm: hs.metacenter_z_mm,
+    };
+    timings.lap("sliced hydrostatics");
+    let regions = Regions::new(&slices, opts.wall_mm, opts.overlap_mm)?;
+    timings.lap("watertight regions");
+    let grid = FillGrid::new(&slices, &regions, opts.pixel_mm, rho)?;
+    timings.lap("pixels");
+    let solid = solid_mass(&stack, rho);
+    let vars: Vec<FillVar> = grid
+        .pixels()
+        .iter()
+        .map(|p| FillVar {
+            mass_g: p.mass_g,
+            centroid_mm: p.centroid_mm,
+        })
+        .collect();
+    let fill_mass: f64 = vars.iter().map(|v| v.mass_g).sum();
+    let mut fill_moment = [0.0; 3];
+    for v in &vars {
+        for k in 0..3 {
+            fill_moment[k] += v.mass_g * v.centroid_mm[k];
+        }
+    }
+    let shell_mass = solid.mass_g - fill_mass;
+    let fixed = PointMass {
+        mass_g: shell_mass,
+        centroid_mm: [0, 1, 2]
+            .map(|k| (solid.mass_g * solid.center_of_gravity_mm[k] - fill_moment[k]) / shell_mass),
+    };
+    let problem = FillProblem {
+        vars,
+        fixed,
+        target,
+        extra: vec![],
+    };
+    let sol = match lp::solve(&problem)? {
+        Ok(s) => s,
+        Err(why) => {
+            return Err(Error::Invalid(format!(
+                "{}: no design: {}",
+                path.display(),
+                explain(&why, Process::Plywood)
+            )));
+        }
+    };
+    timings.lap("LP");
+    let keep = lp::round(&sol.values);
+    let mut removed: Vec<Vec<(i32, i32)>> = vec![Vec::new(); slices.len()];
+    for (p, k) in grid.pixels().iter().zip(&keep) {
+        if !*k {
+            removed[p.layer as usize].push((p.col, p.row));
+        }
+    }
+    let cuts = cut_layers(&slices, &regions, &grid, &removed)?;
+    timings.lap("round + cut-outs");
+    // Mass properties of the object as cut, from the parts themselves.
+    let frame = slices.frame();
+    let mut mass = 0.0;
+    let mut moment = [0.0; 3];
+    let mut layers = Vec::with_capacity(slices.len());
+    for (i, cut) in cuts.into_iter().enumerate() {
+        let mut lm = 0.0;
+        for part in &cut.parts {
+            for (k, ring) in std::iter::once(&part.outer).chain(&part.holes).enumerate() {
+                let (a, c) = ring_moments(ring);
+                // Outer rings count positive and holes negative whatever their stored orientation.
+                let a = if k == 0 { a.abs() } else { -a.abs() };
+                let dm = a * t * rho / 1000.0;
+                let p = frame.to_world(c, slices.mid_mm(i));
+                lm += dm;
+                for q in 0..3 {
+                    moment[q] += dm * p[q];
+                }
+            }
+        }
+        mass += lm;
+        let span = slices.span_mm(i);
+        layers.push(LayerDesign {
+            index: i,
+            s_mm: span,
+            outline: slices.layer(i).clone(),
+            region: regions.cuttable(i).clone(),
+            cutout: cut.cutout,
+            parts: cut.parts,
+            removed_island_mm2: cut.removed_island_mm2,
+            mass_g: lm,
+        });
+    }
+    let cg = if mass > 0.0 {
+        moment.map(|x| x / mass)
+    } else {
+        [0.0; 3]
+    };
+    let report = DesignReport::new(&target, hs.center_of_buoyancy_mm, mass, cg, &sol);
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    let file = DesignFile {
+        version: DESIGN_VERSION,
+        name,
+        mesh: path.display().to_string(),
+        material: sheet.name.clone(),
+        density_g_cm3: rho,
+        density_std_g_cm3: sheet.density_std_g_cm3,
+        fluid_density_g_cm3: m.fluid_density_g_cm3,
+        rotation: posed.rotation(),
+        scale: posed.scale(),
+        posed_height_mm: posed.height_mm(),
+        waterline_mm: h,
+        frame: SliceFrame {
+            n: frame.n(),
+            u: frame.u(),
+            v: frame.v(),
+            s0_mm: slices.s0_mm(),
+            thickness_mm: t,
+        },
+        wall_mm: opts.wall_mm,
+        overlap_mm: opts.overlap_mm,
+        pixel_mm: opts.pixel_mm,
+        hydrostatics: hs,
+        mesh_displaced_volume_mm3: mesh_hs.displaced_volume_mm3,
+        layers,
+        report,
+    };
+    let json = serde_json::to_string(&file).map_err(|e| Error::Invalid(e.to_string()))?;
+    crate::fsutil::write_atomic(&opts.out.join("design.json"), json.as_bytes())?;
+    timings.lap("write design.json");
+    Ok(file)
+}
+
+/// The report as printed by `design --json`: the design report plus the layer count.
+#[derive(Debug, Clone, Serialize)]
+pub struct DesignSummary {
+    /// Layers in the stack.
+    pub layers: usize,
+    /// Layers with a cut-out.
+    pub layers_cut: usize,
+    /// Waterline (mm).
+    pub waterline_mm: f64,
+    /// Displaced volume of the sliced object (mm3).
+    pub displaced_volume_mm3: f64,
+    /// Displaced volume of the input mesh (mm3).
+    pub mesh_displaced_volume_mm3: f64,
+    /// The design figures.
+    #[serde(flatten)]
+    pub report: DesignReport,
+}
+
+impl DesignFile {
+    /// The summary printed by the command.
+    pub fn summary(&self) -> DesignSummary {
+        DesignSummary {
+            layers: self.layers.len(),
+            layers_cut: self.layers.iter().filter(|l| !l.cutout.is_empty()).count(),
+            waterline_mm: self.waterline_mm,
+            displaced_volume_mm3: self.hydrostatics.displaced_volume_mm3,
+            mesh_displaced_volume_mm3: self.mesh_displaced_volume_mm3,
+            report: self.report.clone(),
+        }
+    }
+}
+
+impl DesignSummary {
+    /// Readable lines.
+    pub fn render(&self) -> String {
+        let mut s = format!(
+            "  {:<28} {} ({} with cut-outs)\n  {:<28} {:.3} mm; displaced {:.1} mm3 sliced vs {:.1} mm3 mesh\n",
+            "layers",
+            self.layers,
+            self.layers_cut,
+            "waterline",
+            self.waterline_mm,
+            self.displaced_volume_mm3,
+            self.mesh_displaced_volume_mm3
+        );
+        s += &self.report.render();
+        s
+    }
+}

@@ -136,6 +136,9 @@ pub struct Slices {
     layers: Vec<MultiPolygon>,
 }
 
+/// Most layers a stack may have; more means a unit mistake, and would exhaust memory.
+const MAX_LAYERS: usize = 100_000;
+
 /// One directed piece of a cross-section, keyed by the mesh edges it starts and ends on.
 struct Seg {
     start_key: (u32, u32),
@@ -195,7 +198,14 @@ pub fn slice(
             "the mesh is flat along the slice direction: nothing to slice".into(),
         ));
     }
-    let n_layers = ((extent / thickness_mm) * (1.0 - 1e-9)).ceil().max(1.0) as usize;
+    let n_layers = ((extent / thickness_mm) * (1.0 - 1e-9)).ceil().max(1.0);
+    if n_layers > MAX_LAYERS as f64 {
+        return Err(Error::Invalid(format!(
+            "a {extent:.1} mm tall model in {thickness_mm} mm layers needs {n_layers:.0} layers \
+             (more than {MAX_LAYERS}); check --thickness and the model's units"
+        )));
+    }
+    let n_layers = n_layers as usize;
     let grid = Grid::covering(max_abs);
     let mid = |i: usize| s0 + (i as f64 + 0.5) * thickness_mm;
 
@@ -332,7 +342,7 @@ fn chain(segs: &[Seg]) -> std::result::Result<Vec<Vec<[f64; 2]>>, (u32, u32)> {
 }
 
 impl Slices {
-    /// A stack from given outlines (layer coordinates, mm), normalised as [`slice`] does; for
+    /// A stack from given outlines (layer coordinates, mm), normalised as [`slice()`] does; for
     /// synthetic stacks and tests. Fails on a bad direction, thickness or coordinate.
     pub fn from_outlines(
         dir: [f64; 3],
@@ -924,6 +934,18 @@ pub(crate) mod tests {
                 .to_string()
                 .contains("vertex 99")
         );
+        let (v, f) = box_mesh(1.0, 1.0, 1.0);
+        let e = slice(&v, &f, [0.0, 0.0, 1.0], 1e-6)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--thickness") && e.contains("layers"), "{e}");
+        let flat = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        assert!(
+            slice(&flat, &[[0, 1, 2], [0, 2, 1]], [0.0, 0.0, 1.0], 1.0)
+                .unwrap_err()
+                .to_string()
+                .contains("flat")
+        );
     }
 
     #[test]
@@ -1138,5 +1160,30 @@ pub(crate) mod tests {
             split_vertices > 0,
             "seed {seed:#x}: no touching case was exercised"
         );
+    }
+
+    #[test]
+    fn sliced_stack_runs_through_the_hydrostatics_like_the_mesh() {
+        use crate::hydrostatics::hydrostatics;
+        use crate::mesh::Mesh;
+        let (v, f) = load_stl("spot.stl", 100.0);
+        let src = std::path::Path::new("spot.stl");
+        let (mesh, _) = Mesh::from_indexed(v.clone(), f.clone(), src).unwrap();
+        let h = 0.4 * v.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
+        let exact = hydrostatics(&mesh, h);
+        for dir in [[0.0, 0.0, 1.0], [0.3, -0.2, 1.0]] {
+            let s = slice(&v, &f, dir, 3.175).unwrap();
+            let (mv, mf) = s.to_mesh().unwrap();
+            let (stack, warnings) = Mesh::from_indexed(mv, mf, src).unwrap();
+            assert!(warnings.is_empty(), "{dir:?}: {warnings:?}");
+            let hs = hydrostatics(&stack, h);
+            let rel =
+                (hs.displaced_volume_mm3 - exact.displaced_volume_mm3) / exact.displaced_volume_mm3;
+            assert!(rel.abs() < 0.02, "{dir:?}: displaced volume off by {rel}");
+            for k in 0..3 {
+                let d = hs.center_of_buoyancy_mm[k] - exact.center_of_buoyancy_mm[k];
+                assert!(d.abs() < 1.0, "{dir:?}: C_B[{k}] off by {d} mm");
+            }
+        }
     }
 }

@@ -484,10 +484,18 @@ fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
                 continue;
             }
             None => {
-                let all: Vec<usize> = (0..n).collect();
-                return Ok(
-                    simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, rounds))
-                );
+                // Coarse cells or a band may be too restrictive: one interior-point solve over every
+                // element decides feasibility (an interior-point solve stays fast at this size,
+                // unlike the simplex).
+                let singles: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+                match clarabel_groups(p, f, &coords, &singles, &vec![0.0; n]) {
+                    Some((_, pl)) => {
+                        plane = Some(pl);
+                        active = (0..n).collect();
+                        break;
+                    }
+                    None => return Ok(None),
+                }
             }
         }
         if last {
@@ -534,10 +542,8 @@ fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
             }
         }
         if k == order.len() {
-            let all: Vec<usize> = (0..n).collect();
-            return Ok(
-                simplex(p, f, &all, &vec![0.0; n])?.map(|v| (v, n, Strategy::Direct, rounds))
-            );
+            // The whole band is free and still infeasible with the rest fixed by the plane.
+            return Ok(None);
         }
         k = (k * 4).min(order.len());
         rounds += 1;

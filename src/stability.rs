@@ -7,7 +7,6 @@
 //! [`equilibrium`] finds the heel and trim where both horizontal arms vanish, preferring the stable
 //! equilibrium nearest the start; [`gz_curve`] sweeps one heel axis from 0 to 180 degrees (trim held).
 
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::hydrostatics::{Hydrostatics, equilibrium_waterline_near_mm, hydrostatics};
@@ -68,18 +67,24 @@ pub fn about_axis(axis: [f64; 2], angle_deg: f64) -> [[f64; 3]; 3] {
 
 /// Float the body turned by `rot` about its centre of gravity; `None` if it sinks.
 pub fn float_turned(body: &Body, rot: [[f64; 3]; 3]) -> Option<Floating> {
+    float_turned_near(body, rot, body.draft_guess_mm)
+}
+
+/// As [`float_turned`], starting the waterline search from `guess_mm` (e.g. the waterline of a
+/// nearby heel angle).
+pub fn float_turned_near(
+    body: &Body,
+    rot: [[f64; 3]; 3],
+    guess_mm: Option<f64>,
+) -> Option<Floating> {
     let g = body.cg_mm;
     let turned = body.mesh.map_vertices(|p| {
         let q = apply(rot, [p[0] - g[0], p[1] - g[1], p[2] - g[2]]);
         [q[0] + g[0], q[1] + g[1], q[2] + g[2]]
     });
     // Turning about C_G keeps C_G in place, so the unturned waterline is a good first guess.
-    let h = equilibrium_waterline_near_mm(
-        &turned,
-        body.mass_g,
-        body.fluid_density_g_cm3,
-        body.draft_guess_mm,
-    )?;
+    let h =
+        equilibrium_waterline_near_mm(&turned, body.mass_g, body.fluid_density_g_cm3, guess_mm)?;
     let hs = hydrostatics(&turned, h);
     let b = hs.center_of_buoyancy_mm;
     let v = hs.displaced_volume_mm3;
@@ -101,11 +106,21 @@ pub fn float_turned(body: &Body, rot: [[f64; 3]; 3]) -> Option<Floating> {
 /// The righting arm (mm) at heel `phi_deg` about the horizontal `axis`: positive when buoyancy and
 /// weight turn the body back toward zero heel.
 pub fn righting_arm(body: &Body, axis: [f64; 2], phi_deg: f64) -> Option<f64> {
-    let f = float_turned(body, about_axis(axis, phi_deg))?;
+    righting_arm_near(body, axis, phi_deg, body.draft_guess_mm).map(|(gz, _)| gz)
+}
+
+/// The righting arm (mm) and the waterline (mm) found, starting the search from `guess_mm`.
+fn righting_arm_near(
+    body: &Body,
+    axis: [f64; 2],
+    phi_deg: f64,
+    guess_mm: Option<f64>,
+) -> Option<(f64, f64)> {
+    let f = float_turned_near(body, about_axis(axis, phi_deg), guess_mm)?;
     let r = f.arm_mm;
     // Moment of buoyancy about G per unit weight: r x z = (r_y, -r_x, 0); restoring opposes +phi.
     let l = (axis[0] * axis[0] + axis[1] * axis[1]).sqrt();
-    Some(-(r[1] * axis[0] - r[0] * axis[1]) / l)
+    Some((-(r[1] * axis[0] - r[0] * axis[1]) / l, f.waterline_mm))
 }
 
 /// An equilibrium found by [`equilibrium`].
@@ -282,19 +297,24 @@ pub struct GzCurve {
 }
 
 /// GZ from 0 to 180 degrees in `step_deg` steps about `axis` (trim held fixed), with the zero
-/// crossings refined by bisection.
+/// crossings refined by regula falsi.
 pub fn gz_curve(body: &Body, axis: [f64; 2], step_deg: f64) -> GzCurve {
     let steps = (180.0 / step_deg).round().max(1.0) as usize;
-    let points: Vec<GzPoint> = (0..=steps)
-        .into_par_iter()
-        .filter_map(|i| {
-            let phi = 180.0 * i as f64 / steps as f64;
-            righting_arm(body, axis, phi).map(|gz| GzPoint {
+    // In heel order, each waterline search starts from the previous one: a few Newton steps each.
+    let mut points: Vec<GzPoint> = Vec::with_capacity(steps + 1);
+    let mut waterlines: Vec<f64> = Vec::with_capacity(steps + 1);
+    let mut guess = body.draft_guess_mm;
+    for i in 0..=steps {
+        let phi = 180.0 * i as f64 / steps as f64;
+        if let Some((gz, h)) = righting_arm_near(body, axis, phi, guess) {
+            points.push(GzPoint {
                 heel_deg: phi,
                 gz_mm: gz,
-            })
-        })
-        .collect();
+            });
+            waterlines.push(h);
+            guess = Some(h);
+        }
+    }
     let (lo, hi) = body.mesh.bounds();
     let size = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
     let zero = 1e-9 * size.max(1.0);
@@ -320,19 +340,33 @@ pub fn gz_curve(body: &Body, axis: [f64; 2], step_deg: f64) -> GzCurve {
         }
         let Some(sn) = next else { continue };
         if sn != 0.0 && sn != sp {
-            let (mut l, mut r, mut gl) = (p.heel_deg, points[i + 1].heel_deg, p.gz_mm);
-            for _ in 0..40 {
-                let m = 0.5 * (l + r);
-                let gm = righting_arm(body, axis, m).unwrap_or(gl);
+            // Illinois regula falsi on the bracket, each search starting between its ends' waterlines.
+            let near = Some(0.5 * (waterlines[i] + waterlines[i + 1]));
+            let (mut l, mut r) = (p.heel_deg, points[i + 1].heel_deg);
+            let (mut gl, mut gr) = (p.gz_mm, points[i + 1].gz_mm);
+            let mut m = 0.5 * (l + r);
+            for _ in 0..30 {
+                m = if gr != gl {
+                    (l * gr - r * gl) / (gr - gl)
+                } else {
+                    0.5 * (l + r)
+                };
+                let gm = righting_arm_near(body, axis, m, near).map_or(0.0, |(g, _)| g);
+                if gm.abs() < zero || (r - l) < 1e-9 {
+                    break;
+                }
                 if (gm < 0.0) == (gl < 0.0) {
                     l = m;
                     gl = gm;
+                    gr *= 0.5;
                 } else {
                     r = m;
+                    gr = gm;
+                    gl *= 0.5;
                 }
             }
             equilibria.push(GzEquilibrium {
-                heel_deg: 0.5 * (l + r),
+                heel_deg: m,
                 stable: sp < 0.0,
             });
         }

@@ -1,0 +1,153 @@
+//! `buoyant verify` end to end: a design verifies within its predicted heel, and a deliberately
+//! offset design is found tilted by the amount its offset implies.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use buoyant::shapes::cuboid;
+use buoyant::verify::{VerifyOptions, read_design, verify};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_buoyant"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+/// A 200 x 120 x 60 box designed to float at 25 mm (solid plywood would float at 37.8 mm).
+fn box_design(dir: &Path) -> std::path::PathBuf {
+    let stl = dir.join("box.stl");
+    cuboid([0.0; 3], [200.0, 120.0, 60.0])
+        .into_mesh()
+        .unwrap()
+        .write_stl(&stl)
+        .unwrap();
+    let out = dir.join("design");
+    let o = run(&[
+        "design",
+        stl.to_str().unwrap(),
+        "--waterline",
+        "25",
+        "--wall",
+        "6",
+        "--overlap",
+        "4",
+        "--pixel",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // design prints the one-line verdict too.
+    assert!(String::from_utf8_lossy(&o.stderr).contains("verify: floats stably"));
+    out
+}
+
+#[test]
+fn a_design_verifies_within_its_predicted_heel() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = box_design(dir.path());
+    let o = run(&[
+        "verify",
+        out.to_str().unwrap(),
+        "--monte-carlo",
+        "300",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "achieved_heel_deg",
+        "achieved_trim_deg",
+        "orientation_error_deg",
+        "waterline_error_mm",
+        "gm_mm",
+        "stable",
+        "tilt_per_density_pct_deg",
+        "mc_p95_orientation_error_deg",
+        "vanishing_stability_deg",
+    ] {
+        assert!(r.get(k).is_some(), "missing {k}");
+    }
+    let d = read_design(&out).unwrap();
+    let f = |k: &str| r[k].as_f64().unwrap();
+    assert!(r["stable"].as_bool().unwrap());
+    assert!(
+        f("orientation_error_deg") <= d.report.predicted_heel_deg + 0.01,
+        "{}",
+        f("orientation_error_deg")
+    );
+    // The rounding leaves a mass error of a few pixels: the waterline moves by mass / (rho A).
+    let dm = d.report.mass_error_g;
+    let expect = dm * 1000.0 / (1.0 * 200.0 * 120.0);
+    assert!(
+        (f("waterline_error_mm") - expect).abs() < 0.01,
+        "{} vs {expect}",
+        f("waterline_error_mm")
+    );
+    assert!((f("gm_mm") - d.report.gm_mm).abs() < 0.5);
+    // Per-layer density noise of 0.0089 g/cm3 tilts a symmetric box only a little.
+    assert!(f("mc_p95_orientation_error_deg") > 0.0 && f("mc_p95_orientation_error_deg") < 1.0);
+    assert!(out.join("verify.json").exists() && out.join("gz.png").exists());
+    let png = std::fs::read(out.join("gz.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}
+
+#[test]
+fn an_offset_design_tilts_by_the_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = box_design(dir.path());
+    let mut d = read_design(&out).unwrap();
+    // Cut a 4 x 80 mm slot into the left wall (x in 1..5) of every middle layer: lighter on the left.
+    let n = d.layers.len();
+    let mut removed = 0.0;
+    for l in &mut d.layers[2..n - 2] {
+        let hole = vec![[1.0, 20.0], [1.0, 100.0], [5.0, 100.0], [5.0, 20.0]];
+        l.parts[0].holes.push(hole);
+        removed += 4.0 * 80.0 * d.frame.thickness_mm * d.density_g_cm3 / 1000.0;
+    }
+    let r = verify(
+        &d,
+        &VerifyOptions {
+            monte_carlo: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // The slots move C_G right by removed * (100 - 3) / mass; the box trims (about y, its stiff
+    // axis, GM_L = gm_max) until C_B is under it: tan(angle) = offset / GM_L for small angles.
+    let offset = r.center_of_gravity_mm[0] - d.hydrostatics.center_of_buoyancy_mm[0];
+    let want = removed * (100.0 - 3.0) / r.mass_g;
+    assert!(
+        (offset - want).abs() < 0.01 * want,
+        "C_G moved {offset} mm, slots imply {want}"
+    );
+    let expect = offset.atan2(r.gm_max_mm).to_degrees();
+    assert!(
+        expect > 0.3,
+        "the test offset should be noticeable: {expect}"
+    );
+    assert!(
+        (r.orientation_error_deg - expect).abs() < 0.05 * expect,
+        "tilt {} vs offset-implied {expect}",
+        r.orientation_error_deg
+    );
+    assert!(r.achieved_trim_deg.abs() > 0.9 * expect && r.achieved_heel_deg.abs() < 0.01);
+    assert!(r.stable);
+}
+
+#[test]
+fn verify_without_a_design_says_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(&["verify", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("design.json") && e.contains("buoyant design"),
+        "{e}"
+    );
+    std::fs::write(dir.path().join("design.json"), b"{ not json").unwrap();
+    let o = run(&["verify", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a design file"));
+}

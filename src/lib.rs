@@ -28,6 +28,7 @@ pub mod machine;
 pub mod mctet;
 pub mod mesh;
 pub mod nest;
+pub mod parts;
 pub mod pixels;
 pub mod png_out;
 pub mod port;

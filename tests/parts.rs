@@ -1,0 +1,478 @@
+//! The parts stage on real designs: struts, alignment strip, labels, glue guides and kerf.
+//!
+//! A three-box model (three disconnected parts on every layer) is designed by the real binary;
+//! the tests then build its pieces and check them with independent geometry.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use buoyant::design::DesignFile;
+use buoyant::geom2d::{Polygon, ring_distance, ring_signed_area};
+use buoyant::parts::{self, DropStrut, PartsOptions, StrutKind, StrutMode};
+use buoyant::shapes::cuboid;
+
+/// Three boxes, 30 mm tall: A and B side by side, C behind them, so every layer has three parts.
+fn three_boxes_design() -> &'static DesignFile {
+    static D: OnceLock<(tempfile::TempDir, DesignFile)> = OnceLock::new();
+    &D.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let stl = dir.path().join("boxes.stl");
+        cuboid([0.0, 0.0, 0.0], [60.0, 40.0, 30.0])
+            .join(cuboid([75.0, 0.0, 0.0], [135.0, 40.0, 30.0]))
+            .join(cuboid([30.0, 52.0, 0.0], [110.0, 92.0, 30.0]))
+            .into_mesh()
+            .unwrap()
+            .write_stl(&stl)
+            .unwrap();
+        let out = dir.path().join("d");
+        let o = Command::new(env!("CARGO_BIN_EXE_buoyant"))
+            .args(["design", stl.to_str().unwrap(), "--waterline", "14"])
+            .args([
+                "--pixel",
+                "2",
+                "--no-verify",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .expect("binary runs");
+        assert!(
+            o.status.success(),
+            "design failed: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let d = buoyant::verify::read_design(&out).unwrap();
+        (dir, d)
+    })
+    .1
+}
+
+/// Indices of the layers that have wood (a cap layer can be empty).
+fn wood_layers(d: &DesignFile) -> Vec<usize> {
+    (0..d.layers.len())
+        .filter(|&i| !d.layers[i].parts.is_empty())
+        .collect()
+}
+
+fn out_dir() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).to_path_buf()
+}
+
+fn gap(a: &Polygon, b: &Polygon) -> f64 {
+    let ra: Vec<&Vec<[f64; 2]>> = std::iter::once(&a.outer).chain(&a.holes).collect();
+    let rb: Vec<&Vec<[f64; 2]>> = std::iter::once(&b.outer).chain(&b.holes).collect();
+    let mut g = f64::INFINITY;
+    for r in &ra {
+        for s in &rb {
+            g = g.min(ring_distance(r, s));
+        }
+    }
+    g
+}
+
+#[test]
+fn every_layer_is_one_piece_with_struts_at_the_nearest_points() {
+    let d = three_boxes_design();
+    assert!(d.layers.len() >= 9, "{} layers", d.layers.len());
+    let wood = wood_layers(d);
+    assert!(wood.len() >= 9, "layers with wood: {wood:?}");
+    assert!(
+        wood.iter().all(|&i| d.layers[i].parts.len() == 3),
+        "parts per layer: {:?}",
+        d.layers.iter().map(|l| l.parts.len()).collect::<Vec<_>>()
+    );
+    let p = parts::build(d, &PartsOptions::default()).unwrap();
+    assert_eq!(p.pieces.len(), wood.len(), "one piece per layer with wood");
+    for (piece, &i) in p.pieces.iter().zip(&wood) {
+        assert_eq!(piece.layer, i);
+        assert_eq!(piece.id, format!("L{i:03}"));
+        // The outline is one polygon holding every part of its layer.
+        for part in &d.layers[i].parts {
+            let c = part.outer[0];
+            let inner = [c[0] + 0.01 * (part.bbox()[2] - part.bbox()[0]), c[1]];
+            assert!(
+                part.outer
+                    .iter()
+                    .all(|&q| piece.outline.contains(q) || near_boundary(&piece.outline, q)),
+                "layer {i}: part at {inner:?} is not inside the piece outline"
+            );
+        }
+        assert!(!piece.score.is_empty(), "layer {i} has no score lines");
+    }
+    // MST over three parts: two struts per layer, each as long as the gap it bridges.
+    let part_struts: Vec<_> = p
+        .struts
+        .iter()
+        .filter(|s| s.kind == StrutKind::Parts)
+        .collect();
+    assert_eq!(part_struts.len(), 2 * wood.len());
+    for s in part_struts {
+        let parts = &d.layers[s.layer].parts;
+        let g = gap(&parts[s.a], &parts[s.b]);
+        assert!(
+            (s.length_mm() - g).abs() < 1e-6,
+            "layer {} strut {}-{}: length {} vs gap {g}",
+            s.layer,
+            s.a,
+            s.b,
+            s.length_mm()
+        );
+        // Its ends lie on the two parts' boundaries.
+        assert!(boundary_dist(s.ends_mm[0], &parts[s.a]) < 1e-6);
+        assert!(boundary_dist(s.ends_mm[1], &parts[s.b]) < 1e-6);
+    }
+}
+
+fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
+}
+
+fn boundary_dist(p: [f64; 2], poly: &Polygon) -> f64 {
+    let mut d = f64::INFINITY;
+    for r in std::iter::once(&poly.outer).chain(&poly.holes) {
+        for i in 0..r.len() {
+            d = d.min(seg_dist(p, r[i], r[(i + 1) % r.len()]));
+        }
+    }
+    d
+}
+
+fn near_boundary(poly: &Polygon, p: [f64; 2]) -> bool {
+    boundary_dist(p, poly) < 1e-3
+}
+
+#[test]
+fn the_strip_is_at_the_same_place_on_every_layer_and_carries_the_label() {
+    let d = three_boxes_design();
+    let p = parts::build(d, &PartsOptions::default()).unwrap();
+    let s = p.strip;
+    assert_eq!(s.width_mm, 8.0);
+    let leftmost = d
+        .layers
+        .iter()
+        .flat_map(|l| &l.parts)
+        .map(|q| q.bbox()[0])
+        .fold(f64::INFINITY, f64::min);
+    assert!(s.u_reg_mm < leftmost - 3.0, "{s:?} vs wood from {leftmost}");
+    for piece in &p.pieces {
+        // The strip's whole free end, registration edge included, is wood of the piece.
+        for k in 0..=20 {
+            for j in 1..8 {
+                let q = [
+                    s.u_reg_mm + 0.01 + (leftmost - s.u_reg_mm - 0.02) * k as f64 / 20.0,
+                    s.v0_mm + s.width_mm * j as f64 / 8.0,
+                ];
+                assert!(
+                    piece.outline.contains(q),
+                    "{}: strip point {q:?} outside",
+                    piece.id
+                );
+            }
+        }
+        // The registration edge is the piece's leftmost line.
+        let b = piece.outline.bbox();
+        assert!((b[0] - s.u_reg_mm).abs() < 1e-3, "{}: {b:?}", piece.id);
+        // Labels: on the strip's free end, never on the model's wood.
+        let pts: Vec<[f64; 2]> = piece
+            .engrave
+            .iter()
+            .flat_map(|l| l.points.clone())
+            .filter(|q| q[0] < leftmost)
+            .collect();
+        assert!(pts.len() > 10, "{}: no label strokes", piece.id);
+        for q in &pts {
+            assert!(
+                q[0] > s.u_reg_mm
+                    && q[0] < leftmost
+                    && q[1] > s.v0_mm
+                    && q[1] < s.v0_mm + s.width_mm,
+                "{}: label point {q:?} off the strip {s:?}",
+                piece.id
+            );
+        }
+    }
+}
+
+#[test]
+fn glue_guides_lie_on_wood_and_only_below_another_layer() {
+    let d = three_boxes_design();
+    let p = parts::build(d, &PartsOptions::default()).unwrap();
+    let leftmost = d
+        .layers
+        .iter()
+        .flat_map(|l| &l.parts)
+        .map(|q| q.bbox()[0])
+        .fold(f64::INFINITY, f64::min);
+    let n = d.layers.len();
+    for piece in &p.pieces {
+        let guide: Vec<_> = piece
+            .engrave
+            .iter()
+            .filter(|l| l.points.iter().all(|q| q[0] >= leftmost - 1e-9))
+            .collect();
+        let wood = &d.layers[piece.layer].parts;
+        for l in &guide {
+            for w in l.points.windows(2) {
+                let m = [0.5 * (w[0][0] + w[1][0]), 0.5 * (w[0][1] + w[1][1])];
+                assert!(
+                    wood.iter().any(|q| q.contains(m) || near_boundary(q, m)),
+                    "{}: guide point {m:?} off the wood",
+                    piece.id
+                );
+            }
+        }
+        if piece.layer + 1 == n || d.layers[piece.layer + 1].parts.is_empty() {
+            assert!(guide.is_empty(), "top layer has nothing above it");
+        }
+    }
+    let off = PartsOptions {
+        glue_guide: false,
+        ..PartsOptions::default()
+    };
+    let q = parts::build(d, &off).unwrap();
+    let strokes = |p: &parts::Parts| p.pieces.iter().map(|x| x.engrave.len()).sum::<usize>();
+    assert!(strokes(&q) < strokes(&p), "guides add strokes");
+}
+
+#[test]
+fn dropping_an_mst_strut_splits_the_layer_and_unknown_struts_are_named() {
+    let d = three_boxes_design();
+    let base = parts::build(d, &PartsOptions::default()).unwrap();
+    let s = base.struts.iter().find(|s| s.layer == 4).unwrap().clone();
+    let drop = DropStrut {
+        layer: 4,
+        a: s.a,
+        b: s.b,
+    };
+    let opts = PartsOptions {
+        drop_struts: vec![drop],
+        ..PartsOptions::default()
+    };
+    let p = parts::build(d, &opts).unwrap();
+    let ids: Vec<&str> = p
+        .pieces
+        .iter()
+        .filter(|x| x.layer == 4)
+        .map(|x| x.id.as_str())
+        .collect();
+    assert_eq!(ids, ["L004-A", "L004-B"]);
+    assert_eq!(p.pieces.len(), base.pieces.len() + 1);
+    // Both pieces are labelled, with their letter.
+    for x in p.pieces.iter().filter(|x| x.layer == 4) {
+        assert!(!x.engrave.is_empty(), "{} unlabelled", x.id);
+    }
+    // An edge that is not a strut.
+    let mst: Vec<(usize, usize)> = base
+        .struts
+        .iter()
+        .filter(|s| s.layer == 4)
+        .map(|s| (s.a, s.b))
+        .collect();
+    let missing = [(0, 1), (0, 2), (1, 2)]
+        .into_iter()
+        .find(|e| !mst.contains(e))
+        .unwrap();
+    let bad = PartsOptions {
+        drop_struts: vec![DropStrut {
+            layer: 4,
+            a: missing.0,
+            b: missing.1,
+        }],
+        ..PartsOptions::default()
+    };
+    let e = parts::build(d, &bad).unwrap_err().to_string();
+    let name = format!(
+        "4:{}-{}",
+        parts::part_letter(missing.0),
+        parts::part_letter(missing.1)
+    );
+    assert!(e.contains(&name), "{e}");
+    let far = PartsOptions {
+        drop_struts: vec!["999:A-B".parse().unwrap()],
+        ..PartsOptions::default()
+    };
+    let e = parts::build(d, &far).unwrap_err().to_string();
+    assert!(e.contains("999:A-B"), "{e}");
+}
+
+#[test]
+fn delaunay_mode_keeps_the_triangle() {
+    let d = three_boxes_design();
+    let opts = PartsOptions {
+        struts: StrutMode::Delaunay,
+        ..PartsOptions::default()
+    };
+    let p = parts::build(d, &opts).unwrap();
+    let per_layer = p
+        .struts
+        .iter()
+        .filter(|s| s.layer == 0 && s.kind == StrutKind::Parts)
+        .count();
+    assert_eq!(
+        per_layer, 3,
+        "three parts not on a line: three Delaunay edges"
+    );
+    assert_eq!(p.pieces.len(), wood_layers(d).len());
+}
+
+#[test]
+fn bad_options_are_rejected_with_the_flag() {
+    let d = three_boxes_design();
+    for (opts, flag) in [
+        (
+            PartsOptions {
+                strut_width_mm: 0.0,
+                ..PartsOptions::default()
+            },
+            "--strut-width",
+        ),
+        (
+            PartsOptions {
+                strip_width_mm: -1.0,
+                ..PartsOptions::default()
+            },
+            "--strip-width",
+        ),
+        (
+            PartsOptions {
+                kerf_mm: f64::NAN,
+                ..PartsOptions::default()
+            },
+            "--kerf",
+        ),
+    ] {
+        let e = parts::build(d, &opts).unwrap_err().to_string();
+        assert!(e.contains(flag), "{e}");
+    }
+}
+
+#[test]
+fn kerf_grows_outlines_and_shrinks_holes_by_half_the_kerf() {
+    let d = three_boxes_design();
+    let k = 0.3;
+    let opts = PartsOptions {
+        kerf_mm: k,
+        ..PartsOptions::default()
+    };
+    let p = parts::build(d, &opts).unwrap();
+    let mut holes_seen = 0;
+    for piece in &p.pieces {
+        let perim = |r: &[[f64; 2]]| {
+            (0..r.len())
+                .map(|i| {
+                    let (a, b) = (r[i], r[(i + 1) % r.len()]);
+                    (b[0] - a[0]).hypot(b[1] - a[1])
+                })
+                .sum::<f64>()
+        };
+        let (ao, ac) = (
+            ring_signed_area(&piece.outline.outer).abs(),
+            ring_signed_area(&piece.cut.outer).abs(),
+        );
+        let want = 0.5 * k * perim(&piece.outline.outer);
+        // Round joins add at most a disc of radius k/2 per full turn; concave corners take a little.
+        assert!(
+            (ac - ao - want).abs() < 0.05 * want + 1.0,
+            "{}: outer grew {} mm2, expected {want}",
+            piece.id,
+            ac - ao
+        );
+        assert_eq!(piece.cut.holes.len(), piece.outline.holes.len());
+        for (h, c) in piece.outline.holes.iter().zip(&piece.cut.holes) {
+            let (ah, ahc) = (ring_signed_area(h).abs(), ring_signed_area(c).abs());
+            let want = 0.5 * k * perim(h);
+            assert!(
+                (ah - ahc - want).abs() < 0.05 * want + 1.0,
+                "{}: hole shrank {} mm2, expected {want}",
+                piece.id,
+                ah - ahc
+            );
+            holes_seen += 1;
+        }
+    }
+    assert!(holes_seen > 0, "the hollowed layers have cut-outs");
+    let zero = PartsOptions {
+        kerf_mm: 0.0,
+        ..PartsOptions::default()
+    };
+    let z = parts::build(d, &zero).unwrap();
+    assert!(z.pieces.iter().all(|x| x.cut == x.outline));
+    // The job part cuts the kerf path.
+    let j = p.pieces[0].to_job_part();
+    assert_eq!(j.outer[0].points, p.pieces[0].cut.outer);
+    assert_eq!(j.inner.len(), p.pieces[0].cut.holes.len());
+    assert_eq!(j.score, p.pieces[0].score);
+}
+
+#[test]
+fn a_layer_the_band_misses_gets_a_strut_from_the_strip() {
+    let mut d = three_boxes_design().clone();
+    // Move every part of the top layer far above the band.
+    let top = *wood_layers(&d).last().unwrap();
+    for part in &mut d.layers[top].parts {
+        *part = part.transformed(0.0, [0.0, 400.0]);
+    }
+    let p = parts::build(&d, &PartsOptions::default()).unwrap();
+    let s = p
+        .struts
+        .iter()
+        .find(|s| s.kind == StrutKind::Strip)
+        .expect("a strip strut");
+    assert_eq!(s.layer, top);
+    let piece = p.pieces.iter().find(|x| x.layer == top).unwrap();
+    assert!(s.ends_mm[1][1] >= 400.0 - 1e-9, "{s:?}");
+    let band_top = p.strip.v0_mm + p.strip.width_mm;
+    assert!((s.ends_mm[0][1] - band_top).abs() < 1e-9, "{s:?}");
+    assert!(
+        (s.length_mm()
+            - (400.0
+                + d.layers[top]
+                    .parts
+                    .iter()
+                    .map(|q| q.bbox()[1] - 400.0)
+                    .fold(f64::INFINITY, f64::min)
+                - band_top))
+            .abs()
+            < 1e-6,
+        "{s:?}"
+    );
+    // Still one piece, and the strip is where it is on every other layer.
+    assert_eq!(
+        p.pieces.iter().filter(|x| x.layer == top).count(),
+        1,
+        "top layer still one piece"
+    );
+    let q = [
+        p.strip.u_reg_mm + 1.0,
+        p.strip.v0_mm + 0.5 * p.strip.width_mm,
+    ];
+    assert!(piece.outline.contains(q));
+}
+
+#[test]
+fn the_same_design_gives_the_same_parts() {
+    let d = three_boxes_design();
+    let a = parts::build(d, &PartsOptions::default()).unwrap();
+    let b = parts::build(d, &PartsOptions::default()).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    // Written out (as the lead's `make` will), the JSON of the job parts is byte-identical too.
+    let ja: Vec<_> = a.pieces.iter().map(|p| p.to_job_part()).collect();
+    let jb: Vec<_> = b.pieces.iter().map(|p| p.to_job_part()).collect();
+    let (sa, sb) = (
+        serde_json::to_string(&ja).unwrap(),
+        serde_json::to_string(&jb).unwrap(),
+    );
+    assert_eq!(sa, sb);
+    let f = out_dir().join("parts-determinism.json");
+    buoyant::fsutil::write_atomic(&f, sa.as_bytes()).unwrap();
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), sb);
+}

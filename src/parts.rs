@@ -997,4 +997,90 @@ mod tests {
         );
         assert!("tree".parse::<StrutMode>().is_err());
     }
+
+    fn square(x0: f64, y0: f64, side: f64) -> Ring {
+        rect(x0, y0, x0 + side, y0 + side)
+    }
+
+    #[test]
+    fn nearest_points_of_offset_squares() {
+        let a = Polygon {
+            outer: square(0.0, 0.0, 10.0),
+            holes: vec![],
+        };
+        let b = Polygon {
+            outer: square(13.0, 4.0, 10.0),
+            holes: vec![],
+        };
+        let (g, p, q) = nearest_points(&a, &b);
+        assert!((g - 3.0).abs() < 1e-12, "{g}");
+        assert_eq!(p[0], 10.0);
+        assert_eq!(q[0], 13.0);
+        assert!(p[1] >= 4.0 && p[1] <= 10.0 && (p[1] - q[1]).abs() < 1e-12);
+        // A bar along p-q overlaps both squares by its extension.
+        let r = bar(p, q, 4.0, 1.0, [1.0, 0.0]);
+        let bb = geom2d::ring_bbox(&r);
+        assert!(
+            (bb[0] - 9.0).abs() < 1e-12 && (bb[2] - 14.0).abs() < 1e-12,
+            "{bb:?}"
+        );
+        assert!((geom2d::ring_signed_area(&r) - 20.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn outset_grows_the_outer_ring_and_shrinks_the_hole() {
+        let mut hole = square(10.0, 10.0, 20.0);
+        hole.reverse();
+        let p = Polygon {
+            outer: square(0.0, 0.0, 40.0),
+            holes: vec![hole],
+        };
+        let grid = Grid::covering(100.0);
+        let d = 0.25;
+        let c = outset(&grid, &p, d).unwrap();
+        let outer = geom2d::ring_signed_area(&c.outer).abs();
+        // Straight sides move out by d, the four round corners add a disc of radius d.
+        let want = (40.0f64).powi(2) + 4.0 * 40.0 * d + std::f64::consts::PI * d * d;
+        assert!((outer - want).abs() < 0.01, "{outer} vs {want}");
+        assert_eq!(c.holes.len(), 1);
+        let hole = geom2d::ring_signed_area(&c.holes[0]).abs();
+        // Concave corners of the polygon stay sharp: the hole is exactly (20 - 2d)^2.
+        assert!((hole - (20.0 - 2.0 * d).powi(2)).abs() < 0.01, "{hole}");
+        assert_eq!(outset(&grid, &p, 0.0).unwrap(), p);
+    }
+
+    #[test]
+    fn fitted_text_stays_in_its_box() {
+        let bx = [5.0, 2.0, 35.0, 8.0];
+        let lines = fit_text("spot L012-B", 5.0, bx, true);
+        assert!(!lines.is_empty());
+        let b = lines_bbox(&lines);
+        assert!(
+            b[0] >= bx[0] - 1e-9
+                && b[2] <= bx[2] + 1e-9
+                && b[1] >= bx[1] - 1e-9
+                && b[3] <= bx[3] + 1e-9,
+            "{b:?} outside {bx:?}"
+        );
+        assert!((b[0] - bx[0]).abs() < 1e-9, "left aligned");
+        assert!(fit_text("x", 5.0, [0.0, 0.0, 0.0, 1.0], false).is_empty());
+    }
+
+    #[test]
+    fn interior_points_are_inside_non_convex_parts() {
+        // An L shape whose bounding-box centre is outside it.
+        let l = Polygon {
+            outer: vec![
+                [0.0, 0.0],
+                [30.0, 0.0],
+                [30.0, 5.0],
+                [5.0, 5.0],
+                [5.0, 30.0],
+                [0.0, 30.0],
+            ],
+            holes: vec![],
+        };
+        assert!(!l.contains([15.0, 15.0]));
+        assert!(l.contains(interior_point(&l)));
+    }
 }

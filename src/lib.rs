@@ -25,6 +25,7 @@ pub mod job;
 pub mod labels;
 pub mod lp;
 pub mod machine;
+pub mod make;
 pub mod mctet;
 pub mod mesh;
 pub mod nest;

@@ -517,7 +517,8 @@ fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
         let mut thin: Vec<usize> = order[..k].to_vec();
         thin.sort_unstable();
         let base = fixed_by(&pl, &thin);
-        if let Some(vals) = simplex(p, f, &thin, &base)? {
+        // A numerical failure of the simplex on one band is retried on a wider band.
+        if let Some(vals) = simplex(p, f, &thin, &base).ok().flatten() {
             let frac: Vec<usize> = thin
                 .iter()
                 .copied()

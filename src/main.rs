@@ -99,6 +99,11 @@ enum Command {
     /// How the design in DIR floats as built: equilibrium, density sensitivity, Monte Carlo and
     /// righting-arm curves; writes DIR/verify.json and DIR/gz.png.
     Verify(VerifyArgs),
+    /// Design, then lay out and write everything to cut: parts with struts, alignment strip and
+    /// labels, nested sheets as SVG/DXF/PNG, G-code per sheet and a job summary, into OUT.
+    Make(MakeArgs),
+    /// Redo the layout and outputs of an existing design (DIR/design.json).
+    Layout(LayoutDirArgs),
 }
 
 /// The mesh and its floating pose, shared by the commands that read a model.
@@ -189,7 +194,7 @@ struct LinkArgs {
     ack_timeout_s: f64,
     /// Simulator options KEY=VALUE (speedup=F, motion-speedup=F, set=N:V, drop-after=BYTES,
     /// delay-ok=LINE:S, lose-ok=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE).
-    #[arg(long = "sim", hide = true)]
+    #[arg(long = "sim")]
     sim: Vec<String>,
 }
 
@@ -257,6 +262,112 @@ struct DesignArgs {
     /// Skip the verification verdict.
     #[arg(long)]
     no_verify: bool,
+}
+
+#[derive(Args, Clone)]
+struct LayoutArgs {
+    /// Machine profile (see `buoyant machines`): bed size, kerf, laser class.
+    #[arg(long, default_value = "generic-grbl-diode")]
+    machine: String,
+    /// Struts joining the disconnected parts of a layer: mst (minimum spanning tree) or delaunay.
+    #[arg(long, default_value = "mst")]
+    struts: String,
+    /// Width of the struts (mm).
+    #[arg(long, default_value_t = 4.0)]
+    strut_width: f64,
+    /// Leave out a strut, as LAYER:A-B (parts lettered A, B, ... within the layer); repeatable.
+    #[arg(long)]
+    drop_strut: Vec<String>,
+    /// Width of the alignment strip (mm).
+    #[arg(long, default_value_t = 8.0)]
+    strip_width: f64,
+    /// Height of the engraved labels (mm).
+    #[arg(long, default_value_t = 5.0)]
+    label_height: f64,
+    /// Do not engrave the outline of the next layer as a glue guide.
+    #[arg(long)]
+    no_glue_guide: bool,
+    /// Rotations on the sheet: quarter (0/90/180/270), free:STEP (degrees) or locked (grain lock).
+    #[arg(long, default_value = "quarter")]
+    rotation: String,
+    /// Do not place small parts inside the cut-outs of large ones.
+    #[arg(long)]
+    no_part_in_part: bool,
+    /// sequential, or interleave to spread consecutive layers over the sheets (paper 9.2).
+    #[arg(long, default_value = "sequential")]
+    order: String,
+    /// Seed of the nesting search.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Time budget of the nesting search (s).
+    #[arg(long, default_value_t = 20.0)]
+    time_budget: f64,
+}
+
+impl LayoutArgs {
+    fn options(&self) -> anyhow::Result<buoyant::make::LayoutOptions> {
+        use buoyant::nest::{NestOrder, RotationMode};
+        let rotation = match self.rotation.as_str() {
+            "quarter" => RotationMode::Quarter,
+            "locked" => RotationMode::Locked,
+            r => match r.strip_prefix("free:").and_then(|x| x.parse::<f64>().ok()) {
+                Some(step) if step > 0.0 && step <= 360.0 => RotationMode::Free { step_deg: step },
+                _ => anyhow::bail!(
+                    "--rotation '{r}': use quarter, locked or free:STEP (e.g. free:15)"
+                ),
+            },
+        };
+        let order = match self.order.as_str() {
+            "sequential" => NestOrder::Sequential,
+            "interleave" => NestOrder::Interleave,
+            o => anyhow::bail!("--order '{o}': use sequential or interleave"),
+        };
+        anyhow::ensure!(
+            self.time_budget >= 0.0 && self.time_budget.is_finite(),
+            "--time-budget {} must be a number of seconds >= 0",
+            self.time_budget
+        );
+        let parts = buoyant::parts::PartsOptions {
+            struts: self.struts.parse()?,
+            strut_width_mm: self.strut_width,
+            drop_struts: self
+                .drop_strut
+                .iter()
+                .map(|d| d.parse())
+                .collect::<Result<_, _>>()?,
+            strip_width_mm: self.strip_width,
+            label_height_mm: self.label_height,
+            glue_guide: !self.no_glue_guide,
+            ..Default::default()
+        };
+        Ok(buoyant::make::LayoutOptions {
+            machine: self.machine.clone(),
+            parts,
+            rotation,
+            part_in_part: !self.no_part_in_part,
+            order,
+            seed: self.seed,
+            time_budget: std::time::Duration::from_secs_f64(self.time_budget),
+            png_px_per_mm: 2.0,
+            progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        })
+    }
+}
+
+#[derive(Args)]
+struct MakeArgs {
+    #[command(flatten)]
+    design: DesignArgs,
+    #[command(flatten)]
+    layout: LayoutArgs,
+}
+
+#[derive(Args)]
+struct LayoutDirArgs {
+    /// A folder holding design.json (from `buoyant design` or `buoyant make`).
+    dir: PathBuf,
+    #[command(flatten)]
+    layout: LayoutArgs,
 }
 
 #[derive(Args)]
@@ -385,6 +496,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Print(a) => print(a),
         Command::Design(a) => design(a),
         Command::Verify(a) => verify(a),
+        Command::Make(a) => make(a),
+        Command::Layout(a) => layout(a),
     }
 }
 
@@ -593,5 +706,37 @@ fn verify(a: VerifyArgs) -> anyhow::Result<ExitCode> {
         print!("{}", r.render());
         println!("{}", r.verdict());
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
+    // Check the layout flags before spending time on the design.
+    let opts = a.layout.options()?;
+    buoyant::machine::MachineCatalog::new(None).get(&opts.machine)?;
+    let dir = a.design.out.clone();
+    design(a.design)?;
+    let d = buoyant::verify::read_design(&dir)?;
+    let s = buoyant::make::layout(&dir, &d, &opts)?;
+    print!("{}", s.render());
+    println!(
+        "  {:<28} {} files in {}",
+        "wrote",
+        s.files.len() + 2,
+        dir.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn layout(a: LayoutDirArgs) -> anyhow::Result<ExitCode> {
+    let opts = a.layout.options()?;
+    let d = buoyant::verify::read_design(&a.dir)?;
+    let s = buoyant::make::layout(&a.dir, &d, &opts)?;
+    print!("{}", s.render());
+    println!(
+        "  {:<28} {} files in {}",
+        "wrote",
+        s.files.len() + 1,
+        a.dir.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,138 @@
+//! `buoyant make` end to end: design, parts, nesting, SVG/DXF/PNG, G-code, then a dry run on the
+//! simulated GRBL; and the errors a user meets first.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use buoyant::shapes::cuboid;
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_buoyant"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn write_box(dir: &Path, name: &str, size: [f64; 3]) -> String {
+    let p = dir.join(name);
+    cuboid([0.0; 3], size)
+        .into_mesh()
+        .unwrap()
+        .write_stl(&p)
+        .unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+#[test]
+fn make_writes_every_sheet_file_and_the_gcode_streams_clean() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = write_box(dir.path(), "crate.stl", [120.0, 80.0, 30.0]);
+    let out = dir.path().join("job");
+    let o = run(&[
+        "make",
+        &b,
+        "--waterline",
+        "12",
+        "--wall",
+        "5",
+        "--overlap",
+        "3",
+        "--pixel",
+        "2",
+        "--machine",
+        "generic-grbl-diode",
+        "--time-budget",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let sheets = summary["sheets"].as_u64().unwrap() as usize;
+    assert!(sheets >= 1 && sheets >= summary["sheets_lower_bound"].as_u64().unwrap() as usize);
+    assert!(summary["estimated_time_s"].as_f64().unwrap() > 0.0);
+    for i in 1..=sheets {
+        let stem = out.join(format!("crate-sheet-{i:02}"));
+        // SVG opens at its physical size (the sheet clipped to the 400 x 400 bed).
+        let svg = std::fs::read(stem.with_extension("svg")).unwrap();
+        let tree = usvg::Tree::from_data(&svg, &usvg::Options::default()).unwrap();
+        let mm = 25.4 / 96.0;
+        assert!(
+            tree.size().width() as f64 * mm <= 400.0 + 1e-3
+                && tree.size().height() as f64 * mm <= 400.0 + 1e-3
+        );
+        assert!(stem.with_extension("dxf").exists() && stem.with_extension("png").exists());
+    }
+    assert!(out.join("crate-layers.png").exists() && out.join("job.json").exists());
+    // The README's second step: stream a sheet to the simulated laser.
+    let gcode = if sheets == 1 {
+        out.join("crate.gcode")
+    } else {
+        out.join("crate-sheet-1.gcode")
+    };
+    let o = run(&[
+        "send",
+        gcode.to_str().unwrap(),
+        "--port",
+        "sim",
+        "--sim",
+        "speedup=1000",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("laser off"));
+    // `layout` redoes the layout from design.json alone, identically for the same seed.
+    let before = std::fs::read(out.join("crate-sheet-01.svg")).unwrap();
+    let o = run(&["layout", out.to_str().unwrap(), "--time-budget", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(out.join("crate-sheet-01.svg")).unwrap(),
+        before,
+        "deterministic"
+    );
+}
+
+#[test]
+fn make_errors_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = write_box(dir.path(), "crate.stl", [120.0, 80.0, 30.0]);
+    let out = dir.path().join("job");
+    let o = run(&[
+        "make",
+        &b,
+        "--waterline",
+        "12",
+        "--machine",
+        "no-such-laser",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("no-such-laser") && e.contains("generic-grbl-diode"),
+        "{e}"
+    );
+    assert!(
+        !out.join("design.json").exists(),
+        "nothing designed for a missing machine"
+    );
+    // A layer larger than any sheet of the 300 x 200 K40 bed.
+    let big = write_box(dir.path(), "big.stl", [420.0, 260.0, 30.0]);
+    let o = run(&[
+        "make",
+        &big,
+        "--waterline",
+        "12",
+        "--machine",
+        "k40-grbl",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("does not fit") && e.contains("L00"), "{e}");
+    let o = run(&["layout", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("buoyant design"));
+}

@@ -130,8 +130,11 @@ struct PoseArgs {
     #[arg(long)]
     waterline: Option<String>,
     /// Fluid density (g/cm3); fresh water is 1.0, sea water 1.025.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, conflicts_with = "fluid")]
     fluid_density: f64,
+    /// Fluid profile by name (water, seawater, or one of your own) instead of --fluid-density.
+    #[arg(long)]
+    fluid: Option<String>,
 }
 
 impl PoseArgs {
@@ -149,6 +152,15 @@ impl PoseArgs {
             scale: self.scale,
             height_mm: self.height,
         })
+    }
+    /// The fluid density (g/cm3), from --fluid when given.
+    fn fluid_density(&self) -> anyhow::Result<f64> {
+        match &self.fluid {
+            Some(name) => Ok(buoyant::profiles::Catalog::new(None)
+                .fluid(name)?
+                .density_g_cm3),
+            None => Ok(self.fluid_density),
+        }
     }
     fn waterline(&self) -> anyhow::Result<Option<Waterline>> {
         Ok(self.waterline.as_deref().map(str::parse).transpose()?)
@@ -506,7 +518,7 @@ fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         units: a.pose.units()?,
         pose: a.pose.pose()?,
         waterline: a.pose.waterline()?,
-        fluid_density_g_cm3: a.pose.fluid_density,
+        fluid_density_g_cm3: a.pose.fluid_density()?,
         density_g_cm3: a.density,
     };
     let mut t = Timings::start();
@@ -624,7 +636,7 @@ fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
             units: a.pose.units()?,
             pose: a.pose.pose()?,
             waterline: a.pose.waterline()?,
-            fluid_density_g_cm3: a.pose.fluid_density,
+            fluid_density_g_cm3: a.pose.fluid_density()?,
             density_g_cm3: None,
         },
         material: a.material,
@@ -651,7 +663,7 @@ fn design(a: DesignArgs) -> anyhow::Result<ExitCode> {
             units: a.pose.units()?,
             pose: a.pose.pose()?,
             waterline: a.pose.waterline()?,
-            fluid_density_g_cm3: a.pose.fluid_density,
+            fluid_density_g_cm3: a.pose.fluid_density()?,
             density_g_cm3: None,
         },
         material: a.material,

@@ -118,6 +118,44 @@ fn json_has_the_documented_keys() {
 }
 
 #[test]
+fn fluid_profiles_set_the_fluid_density() {
+    let d = data("box_barge_10x4x2.stl");
+    let v = json(&run(&[
+        "analyze",
+        d.to_str().unwrap(),
+        "--waterline",
+        "1",
+        "--fluid",
+        "seawater",
+        "--json",
+    ]));
+    assert!((v["displaced_mass_g"].as_f64().unwrap() - 40.0 * 1.025 / 1000.0).abs() < 1e-12);
+    assert_eq!(v["fluid_density_g_cm3"].as_f64().unwrap(), 1.025);
+    expect_error(
+        &[
+            "analyze",
+            d.to_str().unwrap(),
+            "--waterline",
+            "1",
+            "--fluid",
+            "plywood-3mm",
+        ],
+        &["not a fluid"],
+    );
+    expect_error(
+        &[
+            "analyze",
+            d.to_str().unwrap(),
+            "--waterline",
+            "1",
+            "--fluid",
+            "milk",
+        ],
+        &["milk", "seawater"],
+    );
+}
+
+#[test]
 fn table_output_and_percent_waterline_and_units() {
     let d = data("box_barge_10x4x2.stl");
     let o = run(&[

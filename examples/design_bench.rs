@@ -17,7 +17,7 @@ use buoyant::verify::{VerifyOptions, verify};
 fn main() {
     for (name, up, waterline) in [
         ("spot", [1.0, 0.0, 0.0], 0.40),
-        ("blub", [0.0, 0.0, 1.0], 0.40),
+        ("blub", [0.0, 0.0, 1.0], 0.35),
     ] {
         let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"));
         let v = load(&mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;

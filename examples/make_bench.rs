@@ -1,0 +1,85 @@
+//! Benchmark of `make` on Spot and Blub scaled to 3,700 cm3: design, then layout for the generic
+//! 400 x 400 diode laser with and without part-in-part; sheets used against the lower bound,
+//! utilisation, nesting time and the wall time of the whole `make`.
+//!
+//! Run: `cargo run --release --example make_bench` (nesting budget 20 s a layout, as `make`'s default).
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use buoyant::analyze::AnalyzeOptions;
+use buoyant::design::{DesignOptions, design};
+use buoyant::make::{LayoutOptions, layout};
+use buoyant::mesh::{Units, load};
+use buoyant::nest::{NestOrder, RotationMode};
+use buoyant::pose::{Orientation, PoseSpec, Waterline};
+use buoyant::timings::Timings;
+
+fn main() {
+    for (name, up, waterline) in [
+        ("spot", [1.0, 0.0, 0.0], 0.40),
+        ("blub", [0.0, 0.0, 1.0], 0.35),
+    ] {
+        let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"));
+        let v = load(&mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;
+        let dir = tempfile::tempdir().unwrap();
+        let opts = DesignOptions {
+            model: AnalyzeOptions {
+                units: Units::Mm,
+                pose: PoseSpec {
+                    orientation: Orientation::Up(up),
+                    scale: Some((3_700_000.0 / v).cbrt()),
+                    height_mm: None,
+                },
+                waterline: Some(Waterline::Fraction(waterline)),
+                fluid_density_g_cm3: 1.0,
+                density_g_cm3: None,
+            },
+            material: "plywood-3mm".into(),
+            thickness_mm: None,
+            slice_dir: [0.0, 0.0, 1.0],
+            wall_mm: 6.0,
+            overlap_mm: 4.0,
+            pixel_mm: 2.0,
+            out: dir.path().to_path_buf(),
+        };
+        let t0 = Instant::now();
+        let d = design(&mesh, &opts, &mut Timings::start()).unwrap();
+        let t_design = t0.elapsed().as_secs_f64();
+        for part_in_part in [true, false] {
+            let lo = LayoutOptions {
+                machine: "generic-grbl-diode".into(),
+                parts: Default::default(),
+                rotation: RotationMode::Quarter,
+                part_in_part,
+                order: NestOrder::Sequential,
+                seed: 1,
+                time_budget: Duration::from_secs(20),
+                png_px_per_mm: 2.0,
+                progress: false,
+            };
+            let t1 = Instant::now();
+            let s = layout(dir.path(), &d, &lo).unwrap();
+            let t_layout = t1.elapsed().as_secs_f64();
+            let util: Vec<String> = s
+                .utilisation
+                .iter()
+                .map(|u| format!("{:.0}%", u * 100.0))
+                .collect();
+            println!(
+                "{name} 3700 cm3, {} layers, part-in-part {part_in_part}: {} pieces, {} sheets (lower bound {}), \
+                 {} in cut-outs, utilisation [{}], nesting {:.1} s; make wall time {:.1} s (design {:.2} s + layout {:.1} s)",
+                d.layers.len(),
+                s.parts,
+                s.sheets,
+                s.sheets_lower_bound,
+                s.parts_in_holes,
+                util.join(" "),
+                s.nesting_s,
+                t_design + t_layout,
+                t_design,
+                t_layout
+            );
+        }
+    }
+}

@@ -7,7 +7,7 @@ density_g_cm3: 0.63
 density_std_g_cm3: 0.0089
 sheet:
   width_mm: 600
-  height_mm: 300
+  height_mm: 400
   margin_mm: 5
 # Laser settings per machine class (the `class` key of a machine profile).
 laser:

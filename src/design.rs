@@ -18,7 +18,7 @@ use crate::pixels::{FillGrid, cut_layers};
 use crate::pose;
 use crate::profiles::Catalog;
 use crate::regions::Regions;
-use crate::report::{DesignReport, Process, explain};
+use crate::report::{DesignReport, Process, solve_explained};
 use crate::slice;
 use crate::timings::Timings;
 use crate::{Error, Result};
@@ -180,35 +180,12 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
             centroid_mm: p.centroid_mm,
         })
         .collect();
-    let fill_mass: f64 = vars.iter().map(|v| v.mass_g).sum();
-    let mut fill_moment = [0.0; 3];
-    for v in &vars {
-        for k in 0..3 {
-            fill_moment[k] += v.mass_g * v.centroid_mm[k];
-        }
-    }
-    let shell_mass = solid.mass_g - fill_mass;
-    let fixed = PointMass {
-        mass_g: shell_mass,
-        centroid_mm: [0, 1, 2]
-            .map(|k| (solid.mass_g * solid.center_of_gravity_mm[k] - fill_moment[k]) / shell_mass),
+    let solid_pm = PointMass {
+        mass_g: solid.mass_g,
+        centroid_mm: solid.center_of_gravity_mm,
     };
-    let problem = FillProblem {
-        vars,
-        fixed,
-        target,
-        extra: vec![],
-    };
-    let sol = match lp::solve(&problem)? {
-        Ok(s) => s,
-        Err(why) => {
-            return Err(Error::Invalid(format!(
-                "{}: no design: {}",
-                path.display(),
-                explain(&why, Process::Plywood)
-            )));
-        }
-    };
+    let problem = FillProblem::from_solid(solid_pm, vars, target);
+    let sol = solve_explained(&problem, path, Process::Plywood)?;
     timings.lap("LP");
     let keep = lp::round(&sol.values);
     let mut removed: Vec<Vec<(i32, i32)>> = vec![Vec::new(); slices.len()];
@@ -225,19 +202,10 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     let mut moment = [0.0; 3];
     let mut layers = Vec::with_capacity(slices.len());
     for (i, cut) in cuts.into_iter().enumerate() {
-        let mut lm = 0.0;
-        for part in &cut.parts {
-            for (k, ring) in std::iter::once(&part.outer).chain(&part.holes).enumerate() {
-                let (a, c) = ring_moments(ring);
-                // Outer rings count positive and holes negative whatever their stored orientation.
-                let a = if k == 0 { a.abs() } else { -a.abs() };
-                let dm = a * t * rho / 1000.0;
-                let p = frame.to_world(c, slices.mid_mm(i));
-                lm += dm;
-                for q in 0..3 {
-                    moment[q] += dm * p[q];
-                }
-            }
+        let (vol, c) = wood_of(&cut.parts, frame, slices.mid_mm(i), t);
+        let lm = vol * rho / 1000.0;
+        for q in 0..3 {
+            moment[q] += lm * c[q];
         }
         mass += lm;
         let span = slices.span_mm(i);
@@ -293,6 +261,38 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     crate::fsutil::write_atomic(&opts.out.join("design.json"), json.as_bytes())?;
     timings.lap("write design.json");
     Ok(file)
+}
+
+/// Volume (mm3) and centroid (mm, posed frame) of a layer's wood: `parts` in the layer frame, the
+/// layer's mid-plane at `s_mid_mm` along the slice direction, `t_mm` thick.
+pub fn wood_of(
+    parts: &[crate::geom2d::Polygon],
+    frame: &slice::Frame,
+    s_mid_mm: f64,
+    t_mm: f64,
+) -> (f64, [f64; 3]) {
+    let (mut vol, mut m) = (0.0, [0.0; 3]);
+    for part in parts {
+        for (k, ring) in std::iter::once(&part.outer).chain(&part.holes).enumerate() {
+            let (a, c) = ring_moments(ring);
+            // Outer rings count positive and holes negative whatever their stored orientation.
+            let a = if k == 0 { a.abs() } else { -a.abs() };
+            let dv = a * t_mm;
+            let p = frame.to_world(c, s_mid_mm);
+            vol += dv;
+            for q in 0..3 {
+                m[q] += dv * p[q];
+            }
+        }
+    }
+    (
+        vol,
+        if vol > 0.0 {
+            m.map(|x| x / vol)
+        } else {
+            [0.0; 3]
+        },
+    )
 }
 
 /// The report as printed by `design --json`: the design report plus the layer count.

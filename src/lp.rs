@@ -76,6 +76,32 @@ pub struct FillProblem {
     pub extra: Vec<ExtraRow>,
 }
 
+impl FillProblem {
+    /// The problem for a solid of `solid` mass and centroid whose fill elements `vars` may be
+    /// removed: the fixed part is the solid minus every element.
+    pub fn from_solid(solid: PointMass, vars: Vec<FillVar>, target: Target) -> FillProblem {
+        let fill: f64 = vars.iter().map(|v| v.mass_g).sum();
+        let mut moment = [0.0; 3];
+        for v in &vars {
+            for k in 0..3 {
+                moment[k] += v.mass_g * v.centroid_mm[k];
+            }
+        }
+        let mass_g = solid.mass_g - fill;
+        let centroid_mm =
+            [0, 1, 2].map(|k| (solid.mass_g * solid.centroid_mm[k] - moment[k]) / mass_g);
+        FillProblem {
+            vars,
+            fixed: PointMass {
+                mass_g,
+                centroid_mm,
+            },
+            target,
+            extra: vec![],
+        }
+    }
+}
+
 /// Which path solved the LP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]

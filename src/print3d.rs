@@ -19,7 +19,7 @@ use crate::mctet;
 use crate::mesh::{self, Mesh};
 use crate::pose;
 use crate::profiles::Catalog;
-use crate::report::{DesignReport, Process, explain};
+use crate::report::{DesignReport, Process, solve_explained};
 use crate::timings::Timings;
 use crate::voxel::VoxelGrid;
 use crate::{Error, Result};
@@ -127,35 +127,12 @@ pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<
             centroid_mm: grid.center(i, j, k),
         })
         .collect();
-    let fill_mass = vm * vars.len() as f64;
-    let mut fixed_m = [0.0; 3];
-    for v in &vars {
-        for k in 0..3 {
-            fixed_m[k] += v.centroid_mm[k];
-        }
-    }
-    let shell_mass = solid.mass_g - fill_mass;
-    let fixed = PointMass {
-        mass_g: shell_mass,
-        centroid_mm: [0, 1, 2]
-            .map(|k| (solid.mass_g * solid.center_of_gravity_mm[k] - vm * fixed_m[k]) / shell_mass),
+    let solid_pm = PointMass {
+        mass_g: solid.mass_g,
+        centroid_mm: solid.center_of_gravity_mm,
     };
-    let problem = FillProblem {
-        vars,
-        fixed,
-        target,
-        extra: vec![],
-    };
-    let sol = match lp::solve(&problem)? {
-        Ok(s) => s,
-        Err(why) => {
-            return Err(Error::Invalid(format!(
-                "{}: no design: {}",
-                path.display(),
-                explain(&why, Process::Print)
-            )));
-        }
-    };
+    let problem = FillProblem::from_solid(solid_pm, vars, target);
+    let sol = solve_explained(&problem, path, Process::Print)?;
     timings.lap("LP");
     let keep = lp::round(&sol.values);
     let emptied: Vec<[usize; 3]> = cands

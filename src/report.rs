@@ -127,6 +127,22 @@ pub enum Process {
     Print,
 }
 
+/// Solve the LP of a design of `path`; a request with no solution becomes an error explaining it.
+pub fn solve_explained(
+    problem: &crate::lp::FillProblem,
+    path: &std::path::Path,
+    process: Process,
+) -> crate::Result<FillSolution> {
+    match crate::lp::solve(problem)? {
+        Ok(s) => Ok(s),
+        Err(why) => Err(crate::Error::Invalid(format!(
+            "{}: no design: {}",
+            path.display(),
+            explain(&why, process)
+        ))),
+    }
+}
+
 /// Explain, with numbers, why no design meets the request, and what to change.
 pub fn explain(why: &Infeasible, process: Process) -> String {
     match *why {

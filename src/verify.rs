@@ -15,7 +15,6 @@ use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
 use crate::design::DesignFile;
-use crate::geom2d::ring_moments;
 use crate::mesh::Mesh;
 use crate::slice::Slices;
 use crate::stability::{Body, Equilibrium, GzCurve, float_turned, gz_curve, heel_trim};
@@ -133,25 +132,12 @@ pub fn as_built(d: &DesignFile) -> Result<(Mesh, Vec<LayerWood>)> {
         .iter()
         .enumerate()
         .map(|(i, l)| {
-            let (mut vol, mut m) = (0.0, [0.0; 3]);
-            for part in &l.parts {
-                for (k, ring) in std::iter::once(&part.outer).chain(&part.holes).enumerate() {
-                    let (a, c) = ring_moments(ring);
-                    let a = if k == 0 { a.abs() } else { -a.abs() };
-                    let dv = a * f.thickness_mm;
-                    let p = frame.to_world(c, f.s0_mm + (i as f64 + 0.5) * f.thickness_mm);
-                    vol += dv;
-                    for q in 0..3 {
-                        m[q] += dv * p[q];
-                    }
-                }
-            }
-            let c = if vol > 0.0 {
-                m.map(|x| x / vol)
-            } else {
-                [0.0; 3]
-            };
-            (vol, c)
+            crate::design::wood_of(
+                &l.parts,
+                frame,
+                f.s0_mm + (i as f64 + 0.5) * f.thickness_mm,
+                f.thickness_mm,
+            )
         })
         .collect();
     Ok((mesh, layers))

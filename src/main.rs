@@ -153,6 +153,19 @@ impl PoseArgs {
             height_mm: self.height,
         })
     }
+    /// Units, pose, waterline and fluid of the model, with an optional solid density (g/cm3).
+    fn model(
+        &self,
+        density_g_cm3: Option<f64>,
+    ) -> anyhow::Result<buoyant::analyze::AnalyzeOptions> {
+        Ok(buoyant::analyze::AnalyzeOptions {
+            units: self.units()?,
+            pose: self.pose()?,
+            waterline: self.waterline()?,
+            fluid_density_g_cm3: self.fluid_density()?,
+            density_g_cm3,
+        })
+    }
     /// The fluid density (g/cm3), from --fluid when given.
     fn fluid_density(&self) -> anyhow::Result<f64> {
         match &self.fluid {
@@ -514,13 +527,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let opts = buoyant::analyze::AnalyzeOptions {
-        units: a.pose.units()?,
-        pose: a.pose.pose()?,
-        waterline: a.pose.waterline()?,
-        fluid_density_g_cm3: a.pose.fluid_density()?,
-        density_g_cm3: a.density,
-    };
+    let opts = a.pose.model(a.density)?;
     let mut t = Timings::start();
     let report = buoyant::analyze::analyze(&a.pose.mesh, &opts, &mut t)?;
     if a.json {
@@ -632,13 +639,7 @@ fn print_report(r: stream::SendReport) {
 
 fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
     let opts = buoyant::print3d::PrintOptions {
-        model: buoyant::analyze::AnalyzeOptions {
-            units: a.pose.units()?,
-            pose: a.pose.pose()?,
-            waterline: a.pose.waterline()?,
-            fluid_density_g_cm3: a.pose.fluid_density()?,
-            density_g_cm3: None,
-        },
+        model: a.pose.model(None)?,
         material: a.material,
         voxel_mm: a.voxel,
         wall_mm: a.wall,
@@ -659,13 +660,7 @@ fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
 
 fn design(a: DesignArgs) -> anyhow::Result<ExitCode> {
     let opts = buoyant::design::DesignOptions {
-        model: buoyant::analyze::AnalyzeOptions {
-            units: a.pose.units()?,
-            pose: a.pose.pose()?,
-            waterline: a.pose.waterline()?,
-            fluid_density_g_cm3: a.pose.fluid_density()?,
-            density_g_cm3: None,
-        },
+        model: a.pose.model(None)?,
         material: a.material,
         thickness_mm: a.thickness,
         slice_dir: parse_vec3(&a.slice_dir, "--slice-dir")?,

@@ -66,6 +66,25 @@ impl Polyline {
     }
 }
 
+/// Bounding box `[min_x, min_y, max_x, max_y]` (mm) of polylines; infinite (empty) for none.
+pub fn polylines_bbox(ls: &[Polyline]) -> [f64; 4] {
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for p in ls.iter().flat_map(|l| &l.points) {
+        b = [
+            b[0].min(p[0]),
+            b[1].min(p[1]),
+            b[2].max(p[0]),
+            b[3].max(p[1]),
+        ];
+    }
+    b
+}
+
 /// One physical piece on a sheet with its paths, by operation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JobPart {

@@ -78,29 +78,11 @@ pub fn centred_text(text: &str, height_mm: f64, centre: [f64; 2]) -> Vec<Polylin
 mod tests {
     use super::*;
 
-    fn bbox(ls: &[Polyline]) -> [f64; 4] {
-        let mut b = [
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        for p in ls.iter().flat_map(|l| &l.points) {
-            b = [
-                b[0].min(p[0]),
-                b[1].min(p[1]),
-                b[2].max(p[0]),
-                b[3].max(p[1]),
-            ];
-        }
-        b
-    }
-
     #[test]
     fn capital_h_has_the_requested_height_and_three_strokes() {
         let h = text_polylines("H", 5.0, [10.0, 20.0]);
         assert_eq!(h.len(), 3, "two stems and a bar");
-        let b = bbox(&h);
+        let b = crate::job::polylines_bbox(&h);
         assert!((b[1] - 20.0).abs() < 1e-9, "sits on the baseline: {b:?}");
         assert!((b[3] - b[1] - 5.0).abs() < 0.3, "cap height 5 mm: {b:?}");
         assert!(h.iter().all(|l| !l.closed));
@@ -111,7 +93,7 @@ mod tests {
         let w1 = text_width_mm("L1", 4.0);
         let w2 = text_width_mm("L12A", 4.0);
         assert!(w1 > 2.0 && w2 > w1 + 4.0, "{w1} {w2}");
-        let b = bbox(&centred_text("L12A", 4.0, [50.0, 50.0]));
+        let b = crate::job::polylines_bbox(&centred_text("L12A", 4.0, [50.0, 50.0]));
         assert!(((b[0] + b[2]) / 2.0 - 50.0).abs() < 1.0, "{b:?}");
         assert!(((b[1] + b[3]) / 2.0 - 50.0).abs() < 0.5, "{b:?}");
         assert_eq!(part_label("spot", 12, 'A'), "spot 12A");

@@ -326,13 +326,13 @@ fn nearest_points(a: &Polygon, b: &Polygon) -> (f64, [f64; 2], [f64; 2]) {
     best
 }
 
-/// A point strictly inside `p`: the middle of the widest span of a horizontal line through it.
-fn interior_point(p: &Polygon) -> [f64; 2] {
+/// The widest horizontal run inside `p` on `lines - 1` evenly spaced scanlines: `(x0, x1, y)` (mm).
+/// The first widest run wins ties.
+fn widest_span(p: &Polygon, lines: usize) -> Option<(f64, f64, f64)> {
     let b = p.bbox();
-    let mut best: Option<(f64, [f64; 2])> = None;
-    // A few lines, so a thin waist at mid-height does not decide alone.
-    for k in 1..8 {
-        let y = b[1] + (b[3] - b[1]) * k as f64 / 8.0;
+    let mut best: Option<(f64, (f64, f64, f64))> = None;
+    for k in 1..lines {
+        let y = b[1] + (b[3] - b[1]) * k as f64 / lines as f64;
         let mut xs = Vec::new();
         for r in std::iter::once(&p.outer).chain(&p.holes) {
             let n = r.len();
@@ -347,11 +347,19 @@ fn interior_point(p: &Polygon) -> [f64; 2] {
         for w in xs.chunks_exact(2) {
             let len = w[1] - w[0];
             if best.is_none_or(|(l, _)| len > l) {
-                best = Some((len, [0.5 * (w[0] + w[1]), y]));
+                best = Some((len, (w[0], w[1], y)));
             }
         }
     }
-    best.map(|(_, c)| c)
+    best.map(|(_, s)| s)
+}
+
+/// A point strictly inside `p`: the middle of the widest span of a horizontal line through it.
+fn interior_point(p: &Polygon) -> [f64; 2] {
+    let b = p.bbox();
+    // A few lines, so a thin waist at mid-height does not decide alone.
+    widest_span(p, 8)
+        .map(|(x0, x1, y)| [0.5 * (x0 + x1), y])
         .unwrap_or([0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])])
 }
 
@@ -445,30 +453,11 @@ fn outset(grid: &Grid, p: &Polygon, d: f64) -> Result<Polygon> {
         .ok_or_else(|| Error::Invalid("kerf offset produced an empty cut path".into()))
 }
 
-/// Bounding box of polylines `[min_x, min_y, max_x, max_y]`.
-fn lines_bbox(ls: &[Polyline]) -> [f64; 4] {
-    let mut b = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    for p in ls.iter().flat_map(|l| &l.points) {
-        b = [
-            b[0].min(p[0]),
-            b[1].min(p[1]),
-            b[2].max(p[0]),
-            b[3].max(p[1]),
-        ];
-    }
-    b
-}
-
 /// The strokes of `text` scaled down (never up) to fit the box `[u0, v0, u1, v1]` and centred in it;
 /// empty when the box is degenerate.
 fn fit_text(text: &str, height_mm: f64, bx: [f64; 4], left_align: bool) -> Vec<Polyline> {
     let probe = crate::labels::text_polylines(text, height_mm, [0.0, 0.0]);
-    let b = lines_bbox(&probe);
+    let b = crate::job::polylines_bbox(&probe);
     let (bw, bh) = (b[2] - b[0], b[3] - b[1]);
     let (aw, ah) = (bx[2] - bx[0], bx[3] - bx[1]);
     if !(bw > 0.0 && bh > 0.0 && aw > 0.0 && ah > 0.0) {
@@ -476,7 +465,7 @@ fn fit_text(text: &str, height_mm: f64, bx: [f64; 4], left_align: bool) -> Vec<P
     }
     let s = (aw / bw).min(ah / bh).min(1.0);
     let lines = crate::labels::text_polylines(text, height_mm * s, [0.0, 0.0]);
-    let b = lines_bbox(&lines);
+    let b = crate::job::polylines_bbox(&lines);
     let (w, h) = (b[2] - b[0], b[3] - b[1]);
     let u = if left_align {
         bx[0]
@@ -507,26 +496,10 @@ fn label_box_on(grid: &Grid, region: &[Polygon], height_mm: f64) -> Option<[f64;
         let core = geom2d::inset(grid, region, half);
         let mut best: Option<(f64, [f64; 4])> = None;
         for p in &core {
-            let b = p.bbox();
-            for k in 1..16 {
-                let y = b[1] + (b[3] - b[1]) * k as f64 / 16.0;
-                let mut xs = Vec::new();
-                for r in std::iter::once(&p.outer).chain(&p.holes) {
-                    let n = r.len();
-                    for i in 0..n {
-                        let (s, t) = (r[i], r[(i + 1) % n]);
-                        if (s[1] > y) != (t[1] > y) {
-                            xs.push(s[0] + (y - s[1]) * (t[0] - s[0]) / (t[1] - s[1]));
-                        }
-                    }
-                }
-                xs.sort_by(f64::total_cmp);
-                for w in xs.chunks_exact(2) {
-                    let len = w[1] - w[0];
-                    if best.is_none_or(|(l, _)| len > l) {
-                        best = Some((len, [w[0], y - 0.7 * h, w[1], y + 0.7 * h]));
-                    }
-                }
+            if let Some((x0, x1, y)) = widest_span(p, 16)
+                && best.is_none_or(|(l, _)| x1 - x0 > l)
+            {
+                best = Some((x1 - x0, [x0, y - 0.7 * h, x1, y + 0.7 * h]));
             }
         }
         if let Some((len, bx)) = best
@@ -591,7 +564,7 @@ pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
     let longest_label = layers
         .iter()
         .map(|l| {
-            let b = lines_bbox(&crate::labels::text_polylines(
+            let b = crate::job::polylines_bbox(&crate::labels::text_polylines(
                 &format!("{} L{:03}-AA", design.name, l.index),
                 opts.label_height_mm.min(w - 2.0 * margin),
                 [0.0, 0.0],
@@ -1054,7 +1027,7 @@ mod tests {
         let bx = [5.0, 2.0, 35.0, 8.0];
         let lines = fit_text("spot L012-B", 5.0, bx, true);
         assert!(!lines.is_empty());
-        let b = lines_bbox(&lines);
+        let b = crate::job::polylines_bbox(&lines);
         assert!(
             b[0] >= bx[0] - 1e-9
                 && b[2] <= bx[2] + 1e-9

@@ -41,6 +41,9 @@ fn main() {
             wall_mm: 6.0,
             overlap_mm: 4.0,
             pixel_mm: 2.0,
+            load: buoyant::load::LoadKind::None,
+            bolt: "M8x40".into(),
+            cast: "cement".into(),
             out: dir.path().to_path_buf(),
         };
         let mut best = f64::INFINITY;

@@ -12,13 +12,14 @@ use serde::{Deserialize, Serialize};
 use crate::analyze::AnalyzeOptions;
 use crate::geom2d::{MultiPolygon, ring_moments};
 use crate::hydrostatics::{Hydrostatics, hydrostatics, solid_mass};
-use crate::lp::{self, FillProblem, FillVar, PointMass, Target};
+use crate::load::{DesignContext, LoadKind, LoadReport, MassSum, Plan};
+use crate::lp::{Infeasible, PointMass, Target};
 use crate::mesh::{self, Mesh};
-use crate::pixels::{FillGrid, cut_layers};
+use crate::pixels::{FillGrid, cut_layers_with};
 use crate::pose;
 use crate::profiles::Catalog;
 use crate::regions::Regions;
-use crate::report::{DesignReport, Process, solve_explained};
+use crate::report::{DesignReport, Process, explain};
 use crate::slice;
 use crate::timings::Timings;
 use crate::{Error, Result};
@@ -43,6 +44,12 @@ pub struct DesignOptions {
     pub overlap_mm: f64,
     /// Pixel size of the fill variables (mm).
     pub pixel_mm: f64,
+    /// Dense loading to use (`--load`).
+    pub load: LoadKind,
+    /// Bolt profile for `--load bolts` (`--bolt`).
+    pub bolt: String,
+    /// Casting material profile for `--load cast` (`--cast`).
+    pub cast: String,
     /// Output folder for design.json.
     pub out: PathBuf,
 }
@@ -64,8 +71,14 @@ pub struct LayerDesign {
     pub parts: MultiPolygon,
     /// Loose islands removed with the cut-out (mm2).
     pub removed_island_mm2: f64,
-    /// Mass of the layer as cut (g).
+    /// Mass of the layer's wood as cut (g).
     pub mass_g: f64,
+    /// Holes the loading cut (bolt holes, the pour channel), already in `parts` (mm, layer frame).
+    #[serde(default)]
+    pub load_holes: MultiPolygon,
+    /// Cast material in this layer (mm, layer frame): where the pour fills.
+    #[serde(default)]
+    pub cast: MultiPolygon,
 }
 
 /// The slicing frame, so later stages can map layer coordinates to the posed world frame.
@@ -122,6 +135,9 @@ pub struct DesignFile {
     pub mesh_displaced_volume_mm3: f64,
     /// The layers.
     pub layers: Vec<LayerDesign>,
+    /// Bolts and cast material placed (none for hollowing only).
+    #[serde(default)]
+    pub load: LoadReport,
     /// The report.
     pub report: DesignReport,
 }
@@ -172,42 +188,36 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     let grid = FillGrid::new(&slices, &regions, opts.pixel_mm, rho)?;
     timings.lap("pixels");
     let solid = solid_mass(&stack, rho);
-    let vars: Vec<FillVar> = grid
-        .pixels()
-        .iter()
-        .map(|p| FillVar {
-            mass_g: p.mass_g,
-            centroid_mm: p.centroid_mm,
-        })
-        .collect();
-    let solid_pm = PointMass {
-        mass_g: solid.mass_g,
-        centroid_mm: solid.center_of_gravity_mm,
+    let ctx = DesignContext {
+        path,
+        slices: &slices,
+        regions: &regions,
+        grid: &grid,
+        solid: PointMass {
+            mass_g: solid.mass_g,
+            centroid_mm: solid.center_of_gravity_mm,
+        },
+        target,
+        wood_density_g_cm3: rho,
+        thickness_mm: t,
+        wall_mm: opts.wall_mm,
+        overlap_mm: opts.overlap_mm,
     };
-    let problem = FillProblem::from_solid(solid_pm, vars, target);
-    let sol = solve_explained(&problem, path, Process::Plywood)?;
+    let plan = plan_load(&ctx, opts)?;
     timings.lap("LP");
-    let keep = lp::round(&sol.values);
-    let mut removed: Vec<Vec<(i32, i32)>> = vec![Vec::new(); slices.len()];
-    for (p, k) in grid.pixels().iter().zip(&keep) {
-        if !*k {
-            removed[p.layer as usize].push((p.col, p.row));
-        }
-    }
-    let cuts = cut_layers(&slices, &regions, &grid, &removed)?;
+    let sol = plan.solution;
+    let cuts = cut_layers_with(&slices, &regions, &grid, &plan.removed, &plan.extra)?;
     timings.lap("round + cut-outs");
     // Mass properties of the object as cut, from the parts themselves.
     let frame = slices.frame();
-    let mut mass = 0.0;
-    let mut moment = [0.0; 3];
+    let mut total = MassSum::default();
+    let dense = plan.load.dense_mass();
+    total.add(dense.mass_g, dense.centroid_mm);
     let mut layers = Vec::with_capacity(slices.len());
     for (i, cut) in cuts.into_iter().enumerate() {
         let (vol, c) = wood_of(&cut.parts, frame, slices.mid_mm(i), t);
         let lm = vol * rho / 1000.0;
-        for q in 0..3 {
-            moment[q] += lm * c[q];
-        }
-        mass += lm;
+        total.add(lm, c);
         let span = slices.span_mm(i);
         layers.push(LayerDesign {
             index: i,
@@ -218,13 +228,15 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
             parts: cut.parts,
             removed_island_mm2: cut.removed_island_mm2,
             mass_g: lm,
+            load_holes: plan
+                .extra
+                .get(i)
+                .map(|e| e.holes.clone())
+                .unwrap_or_default(),
+            cast: plan.cast.get(i).cloned().unwrap_or_default(),
         });
     }
-    let cg = if mass > 0.0 {
-        moment.map(|x| x / mass)
-    } else {
-        [0.0; 3]
-    };
+    let (mass, cg) = (total.mass_g, total.point().centroid_mm);
     let report = DesignReport::new(&target, hs.center_of_buoyancy_mm, mass, cg, &sol);
     let name = path
         .file_stem()
@@ -255,12 +267,68 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
         hydrostatics: hs,
         mesh_displaced_volume_mm3: mesh_hs.displaced_volume_mm3,
         layers,
+        load: plan.load,
         report,
     };
     let json = serde_json::to_string(&file).map_err(|e| Error::Invalid(e.to_string()))?;
     crate::fsutil::write_atomic(&opts.out.join("design.json"), json.as_bytes())?;
     timings.lap("write design.json");
     Ok(file)
+}
+
+/// Run the loading strategy `opts.load` asks for; `auto` takes the first feasible of none, bolts,
+/// cast. A request no strategy meets becomes an error explaining each.
+fn plan_load(ctx: &DesignContext, opts: &DesignOptions) -> Result<Plan> {
+    let catalog = Catalog::new(None);
+    let kinds: &[LoadKind] = match opts.load {
+        LoadKind::Auto => &[LoadKind::None, LoadKind::Bolts, LoadKind::Cast],
+        LoadKind::None => &[LoadKind::None],
+        LoadKind::Bolts => &[LoadKind::Bolts],
+        LoadKind::Cast => &[LoadKind::Cast],
+    };
+    let mut why: Vec<(LoadKind, Infeasible)> = Vec::new();
+    for &kind in kinds {
+        let got = match kind {
+            LoadKind::None | LoadKind::Auto => ctx.hollow_only()?,
+            LoadKind::Bolts => crate::bolts::plan(ctx, &catalog.bolt(&opts.bolt)?)?,
+            LoadKind::Cast => crate::cast::plan(ctx, &catalog.cast(&opts.cast)?)?,
+        };
+        match got {
+            Ok(plan) => return Ok(plan),
+            Err(w) => why.push((kind, w)),
+        }
+    }
+    let text: Vec<String> = why
+        .iter()
+        .map(|(kind, w)| {
+            let process = match kind {
+                LoadKind::Bolts => Process::Bolts,
+                LoadKind::Cast => Process::Cast,
+                _ => Process::Plywood,
+            };
+            let msg = explain(w, process);
+            if why.len() > 1 {
+                format!("with --load {}: {msg}", load_name(*kind))
+            } else {
+                msg
+            }
+        })
+        .collect();
+    Err(Error::Invalid(format!(
+        "{}: no design: {}",
+        ctx.path.display(),
+        text.join("; ")
+    )))
+}
+
+/// The command-line name of a load kind.
+pub fn load_name(kind: LoadKind) -> &'static str {
+    match kind {
+        LoadKind::None => "none",
+        LoadKind::Bolts => "bolts",
+        LoadKind::Cast => "cast",
+        LoadKind::Auto => "auto",
+    }
 }
 
 /// Volume (mm3) and centroid (mm, posed frame) of a layer's wood: `parts` in the layer frame, the
@@ -311,6 +379,33 @@ pub struct DesignSummary {
     /// The design figures.
     #[serde(flatten)]
     pub report: DesignReport,
+    /// Which loading was used.
+    pub load: LoadKind,
+    /// The bolts placed.
+    pub bolts: BoltsSummary,
+    /// Casting material, when casting is used.
+    pub cast: Option<String>,
+    /// Volume of material to pour (mm3).
+    pub cast_volume_mm3: f64,
+    /// Mass of material to pour (g).
+    pub cast_mass_g: f64,
+    /// Iterations of the mold/casting loop (0 without casting).
+    pub mold_iterations: usize,
+}
+
+/// The bolts of a design, as printed by `design --json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct BoltsSummary {
+    /// Number of bolts placed.
+    pub count: usize,
+    /// Bolt profile name.
+    pub bolt: Option<String>,
+    /// How the placement was solved.
+    pub solver: Option<crate::load::BoltSolver>,
+    /// Total mass of the bolts (g).
+    pub mass_g: f64,
+    /// Every bolt: its layers and position.
+    pub positions: Vec<crate::load::BoltPlacement>,
 }
 
 impl DesignFile {
@@ -323,6 +418,18 @@ impl DesignFile {
             displaced_volume_mm3: self.hydrostatics.displaced_volume_mm3,
             mesh_displaced_volume_mm3: self.mesh_displaced_volume_mm3,
             report: self.report.clone(),
+            load: self.load.load,
+            bolts: BoltsSummary {
+                count: self.load.bolts.len(),
+                bolt: self.load.bolt.clone(),
+                solver: self.load.bolt_solver,
+                mass_g: self.load.bolts.iter().map(|b| b.mass_g).sum(),
+                positions: self.load.bolts.clone(),
+            },
+            cast: self.load.cast.clone(),
+            cast_volume_mm3: self.load.cast_volume_mm3,
+            cast_mass_g: self.load.cast_mass_g,
+            mold_iterations: self.load.mold_iterations,
         }
     }
 }
@@ -340,6 +447,32 @@ impl DesignSummary {
             self.displaced_volume_mm3,
             self.mesh_displaced_volume_mm3
         );
+        match self.load {
+            LoadKind::Bolts => {
+                s += &format!(
+                    "  {:<28} {} x {} ({:.1} g, {})\n",
+                    "bolts",
+                    self.bolts.count,
+                    self.bolts.bolt.as_deref().unwrap_or("?"),
+                    self.bolts.mass_g,
+                    match self.bolts.solver {
+                        Some(crate::load::BoltSolver::Milp) => "exact MILP",
+                        _ => "LP relaxation rounded at 0.5",
+                    }
+                );
+            }
+            LoadKind::Cast => {
+                s += &format!(
+                    "  {:<28} {:.1} cm3 of {} = {:.1} g to pour; mold converged in {} iterations\n",
+                    "casting",
+                    self.cast_volume_mm3 / 1000.0,
+                    self.cast.as_deref().unwrap_or("?"),
+                    self.cast_mass_g,
+                    self.mold_iterations
+                );
+            }
+            _ => {}
+        }
         s += &self.report.render();
         s
     }

@@ -12,6 +12,8 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod analyze;
+pub mod bolts;
+pub mod cast;
 pub mod design;
 pub mod dsu;
 pub mod dxf_out;
@@ -23,6 +25,7 @@ pub mod grbl_sim;
 pub mod hydrostatics;
 pub mod job;
 pub mod labels;
+pub mod load;
 pub mod lp;
 pub mod machine;
 pub mod make;

@@ -275,6 +275,15 @@ struct DesignArgs {
     /// Pixel size of the fill variables (mm).
     #[arg(long, default_value_t = 2.0)]
     pixel: f64,
+    /// Dense loading: none (hollowing only), bolts, cast, or auto (the first feasible of those).
+    #[arg(long, value_enum, default_value = "none")]
+    load: buoyant::load::LoadKind,
+    /// Bolt profile for --load bolts (see profiles/: M8x40, M10x50).
+    #[arg(long, default_value = "M8x40")]
+    bolt: String,
+    /// Casting material profile for --load cast (see profiles/: cement, lead-shot).
+    #[arg(long, default_value = "cement")]
+    cast: String,
     /// Output folder (design.json is written there).
     #[arg(long)]
     out: PathBuf,
@@ -667,6 +676,9 @@ fn design(a: DesignArgs) -> anyhow::Result<ExitCode> {
         wall_mm: a.wall,
         overlap_mm: a.overlap,
         pixel_mm: a.pixel,
+        load: a.load,
+        bolt: a.bolt,
+        cast: a.cast,
         out: a.out.clone(),
     };
     let mut t = Timings::start();

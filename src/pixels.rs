@@ -347,6 +347,36 @@ pub fn cut_layers(
     grid: &FillGrid,
     removed: &[Vec<(i32, i32)>],
 ) -> Result<Vec<LayerCut>> {
+    cut_layers_with(slices, regions, grid, removed, &[])
+}
+
+/// What loading adds to one layer's cut: holes cut anywhere in the layer (bolt holes, a pour
+/// channel through the shell) and points whose enclosing piece of wood must stay even when it lies
+/// entirely inside `C_i` (a mounting grid, a mold wall: held by the layers it is glued to).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LayerExtra {
+    /// Closed contours cut in addition to the removed pixels (mm, layer frame).
+    pub holes: MultiPolygon,
+    /// Points (mm, layer frame) inside wood that must be kept.
+    pub keep_uv_mm: Vec<[f64; 2]>,
+}
+
+/// [`cut_layers`] with per-layer [`LayerExtra`]; `extra` may be empty (nothing added) or have one
+/// entry per layer.
+pub fn cut_layers_with(
+    slices: &Slices,
+    regions: &Regions,
+    grid: &FillGrid,
+    removed: &[Vec<(i32, i32)>],
+    extra: &[LayerExtra],
+) -> Result<Vec<LayerCut>> {
+    if !extra.is_empty() && extra.len() != slices.len() {
+        return Err(Error::Invalid(format!(
+            "loading given for {} layers, but the design has {} layers",
+            extra.len(),
+            slices.len()
+        )));
+    }
     if removed.len() != slices.len() || regions.len() != slices.len() {
         return Err(Error::Invalid(format!(
             "removed pixels given for {} layers, regions for {}, but the design has {} layers",
@@ -365,7 +395,9 @@ pub fn cut_layers(
             let mut cells = removed[i].clone();
             cells.sort_unstable_by_key(|&(col, row)| (row, col));
             cells.dedup();
-            if cells.is_empty() || c.is_empty() {
+            let no_extra = LayerExtra::default();
+            let ex = extra.get(i).unwrap_or(&no_extra);
+            if ex.holes.is_empty() && (cells.is_empty() || c.is_empty()) {
                 return LayerCut {
                     cutout: Vec::new(),
                     parts: a.clone(),
@@ -396,14 +428,21 @@ pub fn cut_layers(
             let rect_refs: Vec<&[[f64; 2]]> = rects.iter().map(Vec::as_slice).collect();
             // Clip to C shrunk by a few grid steps: rounded crossing points then stay strictly
             // inside C, so the cut-out is contained in C exactly, not just up to snapping.
-            let clip = geom2d::inset(g, c, 2.0 * g.resolution_mm());
-            let mut cutout = geom2d::boolean_rings(
-                g,
-                &rect_refs,
-                &geom2d::rings(&clip),
-                BoolOp::Intersection,
-                Fill::NonZero,
-            );
+            let mut cutout = if rects.is_empty() || c.is_empty() {
+                Vec::new()
+            } else {
+                let clip = geom2d::inset(g, c, 2.0 * g.resolution_mm());
+                geom2d::boolean_rings(
+                    g,
+                    &rect_refs,
+                    &geom2d::rings(&clip),
+                    BoolOp::Intersection,
+                    Fill::NonZero,
+                )
+            };
+            if !ex.holes.is_empty() {
+                cutout = geom2d::boolean(g, &cutout, &ex.holes, BoolOp::Union);
+            }
             let remaining = geom2d::boolean(g, a, &cutout, BoolOp::Difference);
             // The cut never reaches A's boundary, so a component attached to the wall keeps whole
             // rings of A, vertices included; only the others need the exact containment test.
@@ -418,7 +457,8 @@ pub fn cut_layers(
                     .iter()
                     .flat_map(|r| r.iter())
                     .any(|p| a_vertices.contains(&(p[0].to_bits(), p[1].to_bits())));
-                if on_wall {
+                let kept = ex.keep_uv_mm.iter().any(|&q| comp.contains(q));
+                if on_wall || kept {
                     parts.push(comp);
                     continue;
                 }

@@ -24,6 +24,10 @@ const BUILTIN: &[(&str, &str)] = &[
     ),
     ("pla.yaml", include_str!("../profiles/pla.yaml")),
     ("petg.yaml", include_str!("../profiles/petg.yaml")),
+    ("m8x40.yaml", include_str!("../profiles/m8x40.yaml")),
+    ("m10x50.yaml", include_str!("../profiles/m10x50.yaml")),
+    ("cement.yaml", include_str!("../profiles/cement.yaml")),
+    ("lead-shot.yaml", include_str!("../profiles/lead-shot.yaml")),
 ];
 
 /// One profile file: the `kind` key says which.
@@ -36,6 +40,10 @@ pub enum Profile {
     Fluid(Fluid),
     /// A 3D-printing material.
     Print(PrintMaterial),
+    /// A standard bolt used as embedded ballast.
+    Bolt(BoltType),
+    /// A material poured into an integrated mold.
+    Cast(CastMaterial),
 }
 
 impl Profile {
@@ -45,6 +53,8 @@ impl Profile {
             Profile::Sheet(s) => &s.name,
             Profile::Fluid(f) => &f.name,
             Profile::Print(p) => &p.name,
+            Profile::Bolt(b) => &b.name,
+            Profile::Cast(c) => &c.name,
         }
     }
 }
@@ -134,6 +144,63 @@ pub struct PrintMaterial {
     pub density_g_cm3: f64,
 }
 
+/// A hex bolt embedded upright in the layers as ballast (paper Sec. 8.1).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoltType {
+    /// Name used on the command line (`--bolt`).
+    pub name: String,
+    /// One-line human description.
+    #[serde(default)]
+    pub description: String,
+    /// Nominal shank diameter (mm).
+    pub shank_diameter_mm: f64,
+    /// Shank length under the head (mm).
+    pub length_mm: f64,
+    /// Head width across the corners (mm): its hole must clear this.
+    pub head_across_corners_mm: f64,
+    /// Head height (mm).
+    pub head_height_mm: f64,
+    /// Mass of one bolt (g).
+    pub mass_g: f64,
+    /// Added to each hole's diameter so the bolt drops in (mm).
+    pub hole_clearance_mm: f64,
+    /// Wood kept between neighbouring holes and around each hole (mm).
+    pub rib_mm: f64,
+}
+
+impl BoltType {
+    /// Overall length, head included (mm): the d_z of paper Sec. 8.1.
+    pub fn overall_length_mm(&self) -> f64 {
+        self.length_mm + self.head_height_mm
+    }
+    /// Diameter of the hole for the head (mm).
+    pub fn head_hole_mm(&self) -> f64 {
+        self.head_across_corners_mm + self.hole_clearance_mm
+    }
+    /// Diameter of the hole for the shank (mm).
+    pub fn shank_hole_mm(&self) -> f64 {
+        self.shank_diameter_mm + self.hole_clearance_mm
+    }
+    /// Grid pitch of bolt positions (mm): the head hole plus a rib on each side.
+    pub fn pitch_mm(&self) -> f64 {
+        self.head_hole_mm() + 2.0 * self.rib_mm
+    }
+}
+
+/// A material cast into a pocket inside the object (paper Sec. 8.2).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CastMaterial {
+    /// Name used on the command line (`--cast`).
+    pub name: String,
+    /// One-line human description.
+    #[serde(default)]
+    pub description: String,
+    /// Density as poured and set (g/cm3).
+    pub density_g_cm3: f64,
+}
+
 /// Where profiles are looked up: a user folder first, then the built-in set.
 #[derive(Debug, Clone, Default)]
 pub struct Catalog {
@@ -179,7 +246,7 @@ impl Catalog {
         }
         let names: Vec<&str> = all.iter().map(|p| p.name()).collect();
         Err(Error::Invalid(format!(
-            "no material or fluid profile named '{name}'; known: {}",
+            "no profile named '{name}'; known: {}",
             names.join(", ")
         )))
     }
@@ -206,6 +273,28 @@ impl Catalog {
         }
     }
 
+    /// The bolt type called `name`.
+    pub fn bolt(&self, name: &str) -> Result<BoltType> {
+        match self.get(name)? {
+            Profile::Bolt(b) => Ok(b),
+            other => Err(Error::Invalid(format!(
+                "profile '{name}' is a {} profile, not a bolt type",
+                kind_name(&other)
+            ))),
+        }
+    }
+
+    /// The casting material called `name`.
+    pub fn cast(&self, name: &str) -> Result<CastMaterial> {
+        match self.get(name)? {
+            Profile::Cast(b) => Ok(b),
+            other => Err(Error::Invalid(format!(
+                "profile '{name}' is a {} profile, not a casting material",
+                kind_name(&other)
+            ))),
+        }
+    }
+
     /// The fluid called `name`.
     pub fn fluid(&self, name: &str) -> Result<Fluid> {
         match self.get(name)? {
@@ -223,6 +312,8 @@ fn kind_name(p: &Profile) -> &'static str {
         Profile::Sheet(_) => "sheet",
         Profile::Fluid(_) => "fluid",
         Profile::Print(_) => "print",
+        Profile::Bolt(_) => "bolt",
+        Profile::Cast(_) => "cast",
     }
 }
 
@@ -290,6 +381,38 @@ fn validate(path: &Path, p: &Profile) -> Result<()> {
         Profile::Print(p) => {
             if !(p.density_g_cm3 > 0.0 && p.density_g_cm3.is_finite()) {
                 return bad("density_g_cm3", "must be a positive density in g/cm3");
+            }
+        }
+        Profile::Cast(c) => {
+            if !(c.density_g_cm3 > 0.0 && c.density_g_cm3.is_finite()) {
+                return bad("density_g_cm3", "must be a positive density in g/cm3");
+            }
+        }
+        Profile::Bolt(b) => {
+            for (key, v) in [
+                ("shank_diameter_mm", b.shank_diameter_mm),
+                ("length_mm", b.length_mm),
+                ("head_across_corners_mm", b.head_across_corners_mm),
+                ("head_height_mm", b.head_height_mm),
+                ("mass_g", b.mass_g),
+            ] {
+                if !(v > 0.0 && v.is_finite()) {
+                    return bad(key, "must be a positive number");
+                }
+            }
+            for (key, v) in [
+                ("hole_clearance_mm", b.hole_clearance_mm),
+                ("rib_mm", b.rib_mm),
+            ] {
+                if !(v >= 0.0 && v.is_finite()) {
+                    return bad(key, "must be zero or a positive number of millimetres");
+                }
+            }
+            if b.head_across_corners_mm < b.shank_diameter_mm {
+                return bad(
+                    "head_across_corners_mm",
+                    "must be at least the shank diameter",
+                );
             }
         }
     }

@@ -125,6 +125,10 @@ pub enum Process {
     Plywood,
     /// A 3D print (denser than water).
     Print,
+    /// Plywood loaded with embedded bolts.
+    Bolts,
+    /// Plywood loaded with cast material.
+    Cast,
 }
 
 /// Solve the LP of a design of `path`; a request with no solution becomes an error explaining it.
@@ -155,10 +159,10 @@ pub fn explain(why: &Infeasible, process: Process) -> String {
              It would float deeper: raise the waterline (let it sit lower in the water), or use \
              thinner walls (--wall{})",
             100.0 * (lightest_g - target_g) / target_g,
-            if process == Process::Plywood {
-                ", --overlap"
-            } else {
+            if process == Process::Print {
                 ""
+            } else {
+                ", --overlap"
             }
         ),
         Infeasible::TooLight {
@@ -169,6 +173,19 @@ pub fn explain(why: &Infeasible, process: Process) -> String {
                 "too light: even left solid the plywood object weighs {heaviest_g:.2} g, but at this \
                  waterline it displaces {target_g:.2} g of fluid ({:.1} % short). It needs loading \
                  (embedded bolts or cast material) or a lower waterline",
+                100.0 * (target_g - heaviest_g) / target_g
+            ),
+            Process::Bolts => format!(
+                "too light even with bolts: with a bolt at every position of the mounting grid and \
+                 the wood left solid the object weighs at most {heaviest_g:.2} g, but at this \
+                 waterline it displaces {target_g:.2} g of fluid ({:.1} % short). Use a heavier bolt \
+                 (--bolt), casting (--load cast) or a lower waterline",
+                100.0 * (target_g - heaviest_g) / target_g
+            ),
+            Process::Cast => format!(
+                "too light even with casting: with every cuttable pixel cast and its mold the object \
+                 weighs at most {heaviest_g:.2} g, but at this waterline it displaces {target_g:.2} g \
+                 of fluid ({:.1} % short). Use a denser casting material (--cast) or a lower waterline",
                 100.0 * (target_g - heaviest_g) / target_g
             ),
             Process::Print => format!(
@@ -188,10 +205,10 @@ pub fn explain(why: &Infeasible, process: Process) -> String {
              the metacentre (z_M <= z_G). Choose a lower waterline or an orientation with a wider \
              waterplane{}",
             -best_gm_mm,
-            if process == Process::Plywood {
-                ", or add ballast (bolts or casting)"
-            } else {
-                ""
+            match process {
+                Process::Plywood => ", or add ballast (--load bolts or --load cast)",
+                Process::Bolts | Process::Cast => ", or a denser ballast",
+                Process::Print => "",
             }
         ),
     }

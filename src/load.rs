@@ -133,6 +133,9 @@ impl MassSum {
     }
 }
 
+/// Removed pixels per layer, as `(col, row)`.
+pub type Removed = Vec<Vec<(i32, i32)>>;
+
 /// What a pixel of `C_i` is while a loading strategy builds its problem.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PixelState {
@@ -172,7 +175,7 @@ pub struct DesignContext<'a> {
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// Removed pixels per layer, `(col, row)`.
-    pub removed: Vec<Vec<(i32, i32)>>,
+    pub removed: Removed,
     /// Extra holes and kept wood per layer (empty: none).
     pub extra: Vec<LayerExtra>,
     /// Cast material per layer, in the layer frame (empty: none).
@@ -226,14 +229,14 @@ impl DesignContext<'_> {
         &self,
         state: &[PixelState],
         dense: PointMass,
-    ) -> Result<std::result::Result<(Vec<Vec<(i32, i32)>>, FillSolution), Infeasible>> {
+    ) -> Result<std::result::Result<(Removed, FillSolution), Infeasible>> {
         let (problem, index) = self.wood_problem(state, dense);
         let sol = match lp::solve(&problem)? {
             Ok(s) => s,
             Err(why) => return Ok(Err(why)),
         };
         let keep = lp::round(&sol.values);
-        let mut removed: Vec<Vec<(i32, i32)>> = vec![Vec::new(); self.slices.len()];
+        let mut removed: Removed = vec![Vec::new(); self.slices.len()];
         let pixels = self.grid.pixels();
         for (i, s) in state.iter().enumerate() {
             if *s == PixelState::Void {

@@ -457,6 +457,9 @@ impl DesignSummary {
                     self.bolts.mass_g,
                     match self.bolts.solver {
                         Some(crate::load::BoltSolver::Milp) => "exact MILP",
+                        Some(crate::load::BoltSolver::MilpNodeLimit) => {
+                            "MILP, best within its node budget"
+                        }
                         _ => "LP relaxation rounded at 0.5",
                     }
                 );

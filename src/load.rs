@@ -35,8 +35,10 @@ pub enum LoadKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BoltSolver {
-    /// Exact mixed-integer solve (branch and bound) to optimality.
+    /// Exact mixed-integer solve (branch and bound) to optimality, or an integral LP optimum.
     Milp,
+    /// The best integer solution branch and bound found within its node budget (not proven optimal).
+    MilpNodeLimit,
     /// LP relaxation rounded at 0.5 (the paper's method), used when the MILP is too big or its
     /// node budget ran out.
     LpRounded,

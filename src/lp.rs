@@ -157,12 +157,19 @@ pub enum Infeasible {
         /// Best GM = z_M - z_G (mm), not positive.
         best_gm_mm: f64,
     },
+    /// The loading does not fit in the object at all.
+    NoRoom {
+        /// What does not fit, and why.
+        what: String,
+    },
 }
 
 /// Tolerance for calling a value fractional.
 const FRAC_EPS: f64 = 1e-6;
 /// Problems up to this size go straight to the simplex.
 const DIRECT_MAX: usize = 4000;
+/// Times the exact band may be re-centred on its own vertex's plane before it only widens.
+const MAX_RECENTRE: usize = 3;
 /// Target number of cells of the first, coarsest interior-point solve.
 const COARSE_CELLS: usize = 2000;
 
@@ -530,15 +537,19 @@ fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
         cell *= 0.5;
     }
     // Exact vertex: simplex over the elements nearest the plane, the rest fixed by it.
-    let pl = plane.expect("set by the loop");
+    let mut pl = plane.expect("set by the loop");
+    let sort_by_plane = |pl: &[f64; 3], order: &mut Vec<usize>| {
+        order.sort_by(|&a, &b| {
+            dist(pl, &coords[a])
+                .abs()
+                .total_cmp(&dist(pl, &coords[b]).abs())
+                .then(a.cmp(&b))
+        })
+    };
     let mut order: Vec<usize> = active.clone();
-    order.sort_by(|&a, &b| {
-        dist(&pl, &coords[a])
-            .abs()
-            .total_cmp(&dist(&pl, &coords[b]).abs())
-            .then(a.cmp(&b))
-    });
+    sort_by_plane(&pl, &mut order);
     let mut k = 256.min(order.len());
+    let mut recentred = 0;
     loop {
         let mut thin: Vec<usize> = order[..k].to_vec();
         thin.sort_unstable();
@@ -550,7 +561,8 @@ fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
                 .copied()
                 .filter(|&i| vals[i] > FRAC_EPS && vals[i] < 1.0 - FRAC_EPS)
                 .collect();
-            let certified = match plane_through(&frac, &coords) {
+            let through = plane_through(&frac, &coords);
+            let certified = match through {
                 Some(cp) => {
                     let mut in_thin = vec![false; n];
                     for &i in &thin {
@@ -566,6 +578,18 @@ fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
             };
             if certified || k == order.len() {
                 return Ok(Some((vals, k, Strategy::CoarseThenBand, rounds)));
+            }
+            // The exact vertex's plane is a better guess than the interior-point one: centre the
+            // band on it before widening (a few times; the widening alone always ends).
+            if let Some(cp) = through
+                && recentred < MAX_RECENTRE
+            {
+                pl = cp;
+                order = (0..n).collect();
+                sort_by_plane(&pl, &mut order);
+                recentred += 1;
+                rounds += 1;
+                continue;
             }
         }
         if k == order.len() {

@@ -324,9 +324,9 @@ pub struct LayerCut {
     /// loose island of wood they enclosed.
     pub cutout: MultiPolygon,
     /// What remains of the layer: `A_i` minus the cut-out. Several components become separate
-    /// parts (joined by struts later); none lies entirely inside `C_i`.
+    /// parts (joined by struts later); one entirely inside `C_i` is glued to a neighbour layer.
     pub parts: MultiPolygon,
-    /// Area (mm2) of loose islands removed because they lay entirely inside `C_i`.
+    /// Area (mm2) of loose islands removed: entirely inside `C_i` and held by no neighbour layer.
     pub removed_island_mm2: f64,
 }
 
@@ -339,8 +339,9 @@ const ISLAND_TOLERANCE_MM2: f64 = 1e-6;
 /// The cut-out is the union of the removed pixel squares clipped to `C_i` (shrunk by a few grid
 /// steps, about 1e-6 mm, so that rounding cannot push it out), so it lies inside `C_i` exactly and
 /// keeps every wall and overlap of [`Regions`]. A component of `A_i` minus the cut-out that
-/// lies entirely inside `C_i` would be a loose piece of wood: it is added to the cut-out and its
-/// area reported.
+/// lies entirely inside `C_i` stays only when it is glued to a held piece of the layer below or
+/// above (held pieces reach the wall through such chains); otherwise it would rattle loose in a
+/// cavity, so it is added to the cut-out and its area reported.
 pub fn cut_layers(
     slices: &Slices,
     regions: &Regions,
@@ -387,7 +388,7 @@ pub fn cut_layers_with(
     }
     let p = grid.pixel_mm();
     let g = slices.grid();
-    Ok((0..slices.len())
+    let first: Vec<(LayerCut, Vec<Polygon>)> = (0..slices.len())
         .into_par_iter()
         .map(|i| {
             let a = slices.layer(i);
@@ -398,11 +399,12 @@ pub fn cut_layers_with(
             let no_extra = LayerExtra::default();
             let ex = extra.get(i).unwrap_or(&no_extra);
             if ex.holes.is_empty() && (cells.is_empty() || c.is_empty()) {
-                return LayerCut {
+                let cut = LayerCut {
                     cutout: Vec::new(),
                     parts: a.clone(),
                     removed_island_mm2: 0.0,
                 };
+                return (cut, Vec::new());
             }
             // Merge each row's runs of consecutive columns into one rectangle, clamped to C's box
             // (the clip below does not change, and the grid is only sure to cover the model).
@@ -470,17 +472,58 @@ pub fn cut_layers_with(
                     parts.push(comp);
                 }
             }
-            let removed_island_mm2 = geom2d::multi_area(&islands);
-            if !islands.is_empty() {
-                cutout = geom2d::boolean(g, &cutout, &islands, BoolOp::Union);
-            }
-            LayerCut {
+            let cut = LayerCut {
                 cutout,
                 parts,
-                removed_island_mm2,
-            }
+                removed_island_mm2: 0.0,
+            };
+            (cut, islands)
         })
-        .collect())
+        .collect();
+    // A piece inside C_i stays when it is glued (overlap >= T_overlap^2, or half its area when
+    // smaller) to a held piece of the layer below or above; held pieces start with the ones on the
+    // wall and grow until nothing changes. The rest would rattle loose in a cavity: cut away.
+    let glue = regions.overlap_mm().powi(2);
+    let (mut cuts, mut loose): (Vec<LayerCut>, Vec<Vec<Polygon>>) = first.into_iter().unzip();
+    let n = cuts.len();
+    let mut changed = loose.iter().any(|l| !l.is_empty());
+    while changed {
+        changed = false;
+        for i in 0..n {
+            if loose[i].is_empty() {
+                continue;
+            }
+            let mut k = 0;
+            while k < loose[i].len() {
+                let piece = std::slice::from_ref(&loose[i][k]);
+                let need = glue.min(0.5 * geom2d::multi_area(piece));
+                let held = [i.wrapping_sub(1), i + 1].into_iter().any(|j| {
+                    j < n
+                        && !cuts[j].parts.is_empty()
+                        && geom2d::multi_area(&geom2d::boolean(
+                            g,
+                            piece,
+                            &cuts[j].parts,
+                            BoolOp::Intersection,
+                        )) >= need
+                });
+                if held {
+                    let p = loose[i].swap_remove(k);
+                    cuts[i].parts.push(p);
+                    changed = true;
+                } else {
+                    k += 1;
+                }
+            }
+        }
+    }
+    for (cut, islands) in cuts.iter_mut().zip(loose) {
+        if !islands.is_empty() {
+            cut.removed_island_mm2 = geom2d::multi_area(&islands);
+            cut.cutout = geom2d::boolean(g, &cut.cutout, &islands, BoolOp::Union);
+        }
+    }
+    Ok(cuts)
 }
 
 #[cfg(test)]
@@ -611,40 +654,58 @@ mod tests {
         );
     }
 
-    #[test]
-    fn removing_everything_but_a_block_removes_the_loose_block() {
-        let layers = vec![vec![rect(0.0, 0.0, 60.0, 40.0)]; 3];
+    /// Five 60 x 40 layers; every pixel removed except a 3 x 3 block in the middle of `block_layer`
+    /// and, when `solid` is given, every pixel of that layer.
+    fn block_case(block_layer: usize, solid: Option<usize>) -> (Vec<LayerCut>, Regions) {
+        let layers = vec![vec![rect(0.0, 0.0, 60.0, 40.0)]; 5];
         let s = Slices::from_outlines([0.0, 0.0, 1.0], 0.0, 3.0, layers).unwrap();
         let r = Regions::new(&s, 4.0, 2.0).unwrap();
         let g = FillGrid::new(&s, &r, 2.0, 0.63).unwrap();
-        // Keep a 3 x 3 block of full pixels in the middle of layer 1, remove every other pixel.
         let keep = |c: i32, w: i32| (14..17).contains(&c) && (9..12).contains(&w);
-        let removed: Vec<Vec<(i32, i32)>> = (0..3)
+        let removed: Vec<Vec<(i32, i32)>> = (0..5)
             .map(|i| {
                 g.layer_pixels(i)
                     .iter()
-                    .filter(|p| !keep(p.col, p.row))
+                    .filter(|p| Some(i) != solid && !(i == block_layer && keep(p.col, p.row)))
                     .map(|p| (p.col, p.row))
                     .collect()
             })
             .collect();
-        let cuts = cut_layers(&s, &r, &g, &removed).unwrap();
-        let l = &cuts[1];
+        assert!(cut_layers(&s, &r, &g, &removed[..2]).is_err());
+        (cut_layers(&s, &r, &g, &removed).unwrap(), r)
+    }
+
+    #[test]
+    fn a_block_glued_to_nothing_is_removed() {
+        let (cuts, r) = block_case(2, None);
+        let l = &cuts[2];
         assert!(
             (l.removed_island_mm2 - 36.0).abs() < 1e-6,
             "{}",
             l.removed_island_mm2
         );
-        // The whole of C_1 goes, less the clip's few-grid-step safety margin along its boundary.
+        // The whole of C_2 goes, less the clip's few-grid-step safety margin along its boundary.
         let (cut, c) = (
             geom2d::multi_area(&l.cutout),
-            geom2d::multi_area(r.cuttable(1)),
+            geom2d::multi_area(r.cuttable(2)),
         );
         assert!(cut <= c && c - cut < 1e-3, "cut {cut} vs C {c}");
         assert_eq!(l.parts.len(), 1, "only the frame remains");
-        assert!(cuts[0].cutout.is_empty() && cuts[2].cutout.is_empty());
-        assert_eq!(cuts[0].parts, *s.layer(0));
-        assert!(cut_layers(&s, &r, &g, &removed[..2]).is_err());
+        assert!(cuts[0].cutout.is_empty() && cuts[4].cutout.is_empty());
+    }
+
+    #[test]
+    fn a_block_glued_to_a_held_layer_stays() {
+        // Layer 1 keeps all its wood, so the block on layer 2 sits on it and is glued.
+        let (cuts, _) = block_case(2, Some(1));
+        assert_eq!(cuts[2].removed_island_mm2, 0.0);
+        assert_eq!(cuts[2].parts.len(), 2, "frame and block");
+        let block = cuts[2]
+            .parts
+            .iter()
+            .map(Polygon::area)
+            .fold(f64::MAX, f64::min);
+        assert!((block - 36.0).abs() < 1e-6, "{block}");
     }
 
     #[test]

@@ -150,6 +150,7 @@ pub fn solve_explained(
 /// Explain, with numbers, why no design meets the request, and what to change.
 pub fn explain(why: &Infeasible, process: Process) -> String {
     match *why {
+        Infeasible::NoRoom { ref what } => format!("no room for {what}"),
         Infeasible::TooHeavy {
             lightest_g,
             target_g,

@@ -1,51 +1,32 @@
 //! Benchmark of `design` (load to design.json) on Spot and Blub scaled to 3,700 cm3, 1/8 in layers,
-//! 2 mm pixels, lying on their side at a hollow-only waterline; then `verify` with 1,000 Monte
-//! Carlo samples on the same design.
+//! 2 mm pixels: hollow-only at waterlines plywood reaches, and with embedded bolts at waterlines it
+//! cannot; then `verify` with 1,000 Monte Carlo samples on each design.
 //!
 //! Run: `cargo run --release --example design_bench`.
 
-use std::path::Path;
+mod common;
+
 use std::time::Instant;
 
-use buoyant::analyze::AnalyzeOptions;
-use buoyant::design::{DesignOptions, design};
-use buoyant::mesh::{Units, load};
-use buoyant::pose::{Orientation, PoseSpec, Waterline};
+use buoyant::design::design;
+use buoyant::load::LoadKind;
 use buoyant::timings::Timings;
 use buoyant::verify::{VerifyOptions, verify};
 
 fn main() {
-    for (name, up, waterline) in [
-        ("spot", [1.0, 0.0, 0.0], 0.40),
-        ("blub", [0.0, 0.0, 1.0], 0.35),
+    for (name, up, waterline, load, bolt) in [
+        ("spot", [1.0, 0.0, 0.0], 0.40, LoadKind::None, ""),
+        ("blub", [0.0, 0.0, 1.0], 0.35, LoadKind::None, ""),
+        ("spot", [1.0, 0.0, 0.0], 0.70, LoadKind::Bolts, "M8x40"),
+        ("spot", [1.0, 0.0, 0.0], 0.70, LoadKind::Bolts, "M10x50"),
+        ("blub", [0.0, 0.0, 1.0], 0.55, LoadKind::Bolts, "M8x40"),
     ] {
-        let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"));
-        let v = load(&mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;
-        let scale = (3_700_000.0 / v).cbrt();
+        let mesh = common::mesh(name);
         let dir = tempfile::tempdir().unwrap();
-        let opts = DesignOptions {
-            model: AnalyzeOptions {
-                units: Units::Mm,
-                pose: PoseSpec {
-                    orientation: Orientation::Up(up),
-                    scale: Some(scale),
-                    height_mm: None,
-                },
-                waterline: Some(Waterline::Fraction(waterline)),
-                fluid_density_g_cm3: 1.0,
-                density_g_cm3: None,
-            },
-            material: "plywood-3mm".into(),
-            thickness_mm: None,
-            slice_dir: [0.0, 0.0, 1.0],
-            wall_mm: 6.0,
-            overlap_mm: 4.0,
-            pixel_mm: 2.0,
-            load: buoyant::load::LoadKind::None,
-            bolt: "M8x40".into(),
-            cast: "cement".into(),
-            out: dir.path().to_path_buf(),
-        };
+        let mut opts = common::design_options(&mesh, 3_700_000.0, up, waterline, load, dir.path());
+        if !bolt.is_empty() {
+            opts.bolt = bolt.into();
+        }
         let mut best = f64::INFINITY;
         let mut last = None;
         for _ in 0..3 {
@@ -64,14 +45,25 @@ fn main() {
         }
         let Some((d, tm)) = last else { continue };
         let r = &d.report;
+        let s = d.summary();
+        let loading = if s.bolts.count > 0 {
+            format!(
+                ", {} x {bolt} ({:.1} g, {:?})",
+                s.bolts.count, s.bolts.mass_g, s.bolts.solver
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "{name} 3700 cm3 (up {up:?}, waterline {:.0} %): {} layers, {} variables, {} fractional, mass error {:+.5} %, \
-             C_G offset {:.4} mm, GM {:.1} mm, predicted heel {:.4} deg; design wall time {:.0} ms (best of 3)",
+            "{name} 3700 cm3 (up {up:?}, waterline {:.0} %{loading}): {} layers, {} variables, {} fractional, \
+             mass error {:+.5} % ({:+.4} g), C_G offset {:.4} mm, GM {:.1} mm, predicted heel {:.4} deg; \
+             design wall time {:.0} ms (best of 3)",
             waterline * 100.0,
             d.layers.len(),
             r.variables,
             r.fractional,
             r.mass_error_pct,
+            r.mass_error_g,
             r.cg_offset_mm,
             r.gm_mm,
             r.predicted_heel_deg,

@@ -1,23 +1,16 @@
 //! `buoyant design --load bolts`: a request hollowing cannot meet becomes feasible with embedded
 //! bolts, checked independently on design.json's polygons.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
+use std::path::Path;
+use std::process::Output;
+
+use common::{boundary_dist, data, inside, polys, ring_area_centroid, run_here as run};
 use serde_json::Value;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_buoyant"))
-        .args(args)
-        .output()
-        .expect("run buoyant")
-}
-
 fn cube() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/cube_unit.stl")
-        .display()
-        .to_string()
+    data("cube_unit.stl").display().to_string()
 }
 
 /// A 100 mm cube asked to float with 85 % of its height submerged: plywood (0.63) alone is too light.
@@ -42,75 +35,8 @@ fn design(dir: &Path, load: &str, extra: &[&str]) -> Output {
     run(&args)
 }
 
-type Pt = [f64; 2];
-
-fn pt(v: &Value) -> Pt {
+fn pt(v: &Value) -> [f64; 2] {
     [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()]
-}
-
-fn rings(poly: &Value) -> Vec<Vec<Pt>> {
-    let mut out = vec![poly["outer"].as_array().unwrap().iter().map(pt).collect()];
-    for h in poly["holes"].as_array().unwrap() {
-        out.push(h.as_array().unwrap().iter().map(pt).collect());
-    }
-    out
-}
-
-fn ring_contains(r: &[Pt], p: Pt) -> bool {
-    let mut inside = false;
-    for k in 0..r.len() {
-        let (a, b) = (r[k], r[(k + 1) % r.len()]);
-        if (a[1] > p[1]) != (b[1] > p[1])
-            && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0])
-        {
-            inside = !inside;
-        }
-    }
-    inside
-}
-
-/// Whether `p` is inside the multipolygon (even-odd over all rings).
-fn contains(mp: &Value, p: Pt) -> bool {
-    mp.as_array().unwrap().iter().any(|poly| {
-        let rs = rings(poly);
-        ring_contains(&rs[0], p) && !rs[1..].iter().any(|h| ring_contains(h, p))
-    })
-}
-
-fn seg_dist(p: Pt, a: Pt, b: Pt) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
-}
-
-/// Distance from `p` to the nearest edge of any ring of the multipolygon.
-fn boundary_dist(mp: &Value, p: Pt) -> f64 {
-    let mut d = f64::INFINITY;
-    for poly in mp.as_array().unwrap() {
-        for r in rings(poly) {
-            for k in 0..r.len() {
-                d = d.min(seg_dist(p, r[k], r[(k + 1) % r.len()]));
-            }
-        }
-    }
-    d
-}
-
-fn ring_area_centroid(r: &[Pt]) -> (f64, Pt) {
-    let (mut a, mut cx, mut cy) = (0.0, 0.0, 0.0);
-    for k in 0..r.len() {
-        let (p, q) = (r[k], r[(k + 1) % r.len()]);
-        let w = p[0] * q[1] - q[0] * p[1];
-        a += w;
-        cx += (p[0] + q[0]) * w;
-        cy += (p[1] + q[1]) * w;
-    }
-    (a.abs() / 2.0, [cx / (3.0 * a), cy / (3.0 * a)])
 }
 
 #[test]
@@ -171,19 +97,19 @@ fn hollowing_alone_is_too_light_but_bolts_make_it_float() {
         assert!(e <= layers.len());
         for (j, layer) in layers.iter().enumerate().take(e).skip(s) {
             // Inside E_s: the head-sized hole lies in C_j on every layer the bolt spans.
-            let region = &layer["region"];
-            assert!(contains(region, c), "bolt at {c:?} outside C_{j}");
-            let d = boundary_dist(region, c);
+            let region = polys(&layer["region"]);
+            assert!(inside(c, &region), "bolt at {c:?} outside C_{j}");
+            let d = boundary_dist(c, &region);
             assert!(d >= head_r, "bolt at {c:?}: {d} mm from the edge of C_{j}");
             // And there is a hole in the wood there.
             assert!(
-                !contains(&layer["parts"], c),
+                !inside(c, &polys(&layer["parts"])),
                 "no hole for the bolt at {c:?} in layer {j}"
             );
         }
         if s > 0 {
             assert!(
-                contains(&layers[s - 1]["parts"], c),
+                inside(c, &polys(&layers[s - 1]["parts"])),
                 "no wood under the head of the bolt at {c:?}"
             );
         }
@@ -210,8 +136,8 @@ fn hollowing_alone_is_too_light_but_bolts_make_it_float() {
             })
             .count();
         let mut found = 0;
-        for poly in layer["parts"].as_array().unwrap() {
-            for h in &rings(poly)[1..] {
+        for poly in polys(&layer["parts"]) {
+            for h in &poly.holes {
                 let (a, c) = ring_area_centroid(h);
                 let on_bolt = bolts.iter().any(|b| {
                     let p = pt(&b["center_uv_mm"]);

@@ -1,67 +1,10 @@
 //! `buoyant design` end to end: hollowing plywood layers to float as asked, checked independently.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-use buoyant::geom2d::{Polygon, ring_contains};
-use buoyant::shapes::cuboid;
+use std::path::Path;
 
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_buoyant"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn write_box(dir: &Path, name: &str, size: [f64; 3]) -> String {
-    let p = dir.join(name);
-    cuboid([0.0; 3], size)
-        .into_mesh()
-        .unwrap()
-        .write_stl(&p)
-        .unwrap();
-    p.to_string_lossy().into_owned()
-}
-
-fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
-}
-
-/// Distance from `p` to the boundary of a multipolygon.
-fn boundary_dist(p: [f64; 2], mp: &[Polygon]) -> f64 {
-    let mut d = f64::INFINITY;
-    for poly in mp {
-        for r in std::iter::once(&poly.outer).chain(&poly.holes) {
-            for i in 0..r.len() {
-                d = d.min(seg_dist(p, r[i], r[(i + 1) % r.len()]));
-            }
-        }
-    }
-    d
-}
-
-fn inside(p: [f64; 2], mp: &[Polygon]) -> bool {
-    mp.iter().any(|poly| {
-        ring_contains(&poly.outer, p) && !poly.holes.iter().any(|h| ring_contains(h, p))
-    })
-}
-
-fn polys(v: &serde_json::Value) -> Vec<Polygon> {
-    serde_json::from_value(v.clone()).unwrap()
-}
+use common::{boundary_dist, data, inside, polys, run_here as run, write_box};
 
 #[test]
 fn box_is_hollowed_to_float_at_the_request() {

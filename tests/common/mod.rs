@@ -1,11 +1,14 @@
-//! Helpers shared by the machine-control integration tests (job and G-code generators, binary runner).
+//! Helpers shared by the integration tests: the binary runner, job and G-code generators, test
+//! meshes, and small independent geometry checks on the polygons the binary writes.
 
 #![allow(dead_code)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use buoyant::geom2d::{Polygon, ring_contains};
 use buoyant::job::{Job, JobPart, Polyline, Sheet};
+use buoyant::shapes::cuboid;
 
 /// A square ring (mm).
 pub fn square(x: f64, y: f64, s: f64) -> Polyline {
@@ -98,4 +101,77 @@ pub fn err(o: &Output) -> String {
 /// Stdout as text.
 pub fn out(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A shipped test mesh.
+pub fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+/// Run buoyant with `args` in the current folder.
+pub fn run_here(args: &[&str]) -> Output {
+    bin().args(args).output().expect("run buoyant")
+}
+
+/// Write a box of `size` (mm) with a corner at the origin as STL; returns its path.
+pub fn write_box(dir: &Path, name: &str, size: [f64; 3]) -> String {
+    let p = dir.join(name);
+    cuboid([0.0; 3], size)
+        .into_mesh()
+        .unwrap()
+        .write_stl(&p)
+        .unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+/// Distance from `p` to the segment `a`-`b` (mm).
+pub fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
+}
+
+/// Distance from `p` to the boundary of a multipolygon (mm).
+pub fn boundary_dist(p: [f64; 2], mp: &[Polygon]) -> f64 {
+    let mut d = f64::INFINITY;
+    for poly in mp {
+        for r in std::iter::once(&poly.outer).chain(&poly.holes) {
+            for i in 0..r.len() {
+                d = d.min(seg_dist(p, r[i], r[(i + 1) % r.len()]));
+            }
+        }
+    }
+    d
+}
+
+/// Whether `p` lies inside a multipolygon (inside an outer ring, outside its holes).
+pub fn inside(p: [f64; 2], mp: &[Polygon]) -> bool {
+    mp.iter().any(|poly| {
+        ring_contains(&poly.outer, p) && !poly.holes.iter().any(|h| ring_contains(h, p))
+    })
+}
+
+/// A multipolygon as written to design.json.
+pub fn polys(v: &serde_json::Value) -> Vec<Polygon> {
+    serde_json::from_value(v.clone()).unwrap()
+}
+
+/// Area (mm2, unsigned) and centroid (mm) of a ring.
+pub fn ring_area_centroid(r: &[[f64; 2]]) -> (f64, [f64; 2]) {
+    let (mut a, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for k in 0..r.len() {
+        let (p, q) = (r[k], r[(k + 1) % r.len()]);
+        let w = p[0] * q[1] - q[0] * p[1];
+        a += w;
+        cx += (p[0] + q[0]) * w;
+        cy += (p[1] + q[1]) * w;
+    }
+    (a.abs() / 2.0, [cx / (3.0 * a), cy / (3.0 * a)])
 }

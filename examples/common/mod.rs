@@ -1,0 +1,57 @@
+//! Set-up shared by the benchmarks: the shipped sample meshes scaled to a volume and posed.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use buoyant::analyze::AnalyzeOptions;
+use buoyant::design::DesignOptions;
+use buoyant::load::LoadKind;
+use buoyant::mesh::{Units, load};
+use buoyant::pose::{Orientation, PoseSpec, Waterline};
+
+/// A shipped test mesh (`tests/data/NAME.stl`).
+pub fn mesh(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"))
+}
+
+/// The scale that gives `mesh` a volume of `volume_mm3`.
+pub fn scale_to(mesh: &Path, volume_mm3: f64) -> f64 {
+    let v = load(mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;
+    (volume_mm3 / v).cbrt()
+}
+
+/// Design options for `mesh` scaled to `volume_mm3`, posed with `up` upward, at a waterline of
+/// `waterline` (fraction of the height), on 1/8 in plywood with 2 mm pixels and 6/4 mm walls.
+pub fn design_options(
+    mesh: &Path,
+    volume_mm3: f64,
+    up: [f64; 3],
+    waterline: f64,
+    load: LoadKind,
+    out: &Path,
+) -> DesignOptions {
+    DesignOptions {
+        model: AnalyzeOptions {
+            units: Units::Mm,
+            pose: PoseSpec {
+                orientation: Orientation::Up(up),
+                scale: Some(scale_to(mesh, volume_mm3)),
+                height_mm: None,
+            },
+            waterline: Some(Waterline::Fraction(waterline)),
+            fluid_density_g_cm3: 1.0,
+            density_g_cm3: None,
+        },
+        material: "plywood-3mm".into(),
+        thickness_mm: None,
+        slice_dir: [0.0, 0.0, 1.0],
+        wall_mm: 6.0,
+        overlap_mm: 4.0,
+        pixel_mm: 2.0,
+        load,
+        bolt: "M8x40".into(),
+        cast: "cement".into(),
+        out: out.to_path_buf(),
+    }
+}

@@ -2,22 +2,30 @@
 //!
 //! The body is the stack of layer outlines (a closed mesh: the cut-outs are sealed inside, so they
 //! count as displacement, Eq. 9) with the mass and centre of gravity of the parts as cut (struts and
-//! strips are removed scaffolding and not part of it). From the target pose it settles to the
-//! nearest stable equilibrium ([`crate::stability::equilibrium`]). Sensitivity: central differences
-//! of the achieved pose in the material and fluid densities; a seeded Monte Carlo over per-layer
-//! densities drawn from the profile's standard deviation, through the linearised equilibrium (the
-//! first samples are re-solved in full and the largest difference reported). Righting-arm curves
-//! about the least-stable axis of the target waterplane and the perpendicular axis.
+//! strips are removed scaffolding and not part of it) plus the bolts and cast material of the
+//! design's loading. From the target pose it settles to the nearest stable equilibrium
+//! ([`crate::stability::equilibrium`]). Sensitivity: central differences of the achieved pose in the
+//! material density (the wood only: bolts and casting do not change with it) and the fluid density;
+//! a seeded Monte Carlo over densities drawn from the profile's standard deviation, one per sheet
+//! when the folder holds the `job.json` of a layout (a layer split over sheets takes the
+//! area-weighted mix), else one per layer, through the linearised equilibrium (the first samples are
+//! re-solved in full and the largest difference reported). Righting-arm curves about the
+//! least-stable axis of the target waterplane and the perpendicular axis.
 
 use std::path::Path;
 
 use rand::{RngExt, SeedableRng};
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::design::DesignFile;
+use crate::job::{Job, Polyline};
+use crate::load::MassSum;
+use crate::lp::PointMass;
 use crate::mesh::Mesh;
 use crate::slice::Slices;
-use crate::stability::{Body, Equilibrium, GzCurve, float_turned, gz_curve, heel_trim};
+use crate::stability::{Body, Equilibrium, GzCurve, gz_curve, heel_trim};
+use crate::timings::Timings;
 use crate::{Error, Result};
 
 /// Options of `verify`.
@@ -48,6 +56,8 @@ pub struct VerifyReport {
     pub mass_g: f64,
     /// Centre of gravity as built (mm, posed frame).
     pub center_of_gravity_mm: [f64; 3],
+    /// Of the mass, bolts and cast material (g).
+    pub dense_mass_g: f64,
     /// Heel of the achieved equilibrium about x (deg).
     pub achieved_heel_deg: f64,
     /// Trim of the achieved equilibrium about y (deg).
@@ -72,8 +82,12 @@ pub struct VerifyReport {
     pub mc_samples: usize,
     /// Seed of the draws.
     pub mc_seed: u64,
-    /// Density standard deviation used per layer (g/cm3).
+    /// Density standard deviation of one draw (g/cm3).
     pub mc_density_std_g_cm3: f64,
+    /// What one draw stands for: a sheet (job.json found) or a layer.
+    pub mc_density_unit: DensityUnit,
+    /// Sheets drawn, when per sheet.
+    pub mc_sheets: Option<usize>,
     /// Median orientation error over the samples (deg).
     pub mc_median_orientation_error_deg: f64,
     /// 95th-percentile orientation error (deg).
@@ -119,8 +133,34 @@ pub fn read_design(dir: &Path) -> Result<DesignFile> {
 /// Wood volume (mm3) and its centroid (mm, posed frame) of one layer as cut.
 pub type LayerWood = (f64, [f64; 3]);
 
-/// The as-built envelope mesh, and each layer's wood.
-pub fn as_built(d: &DesignFile) -> Result<(Mesh, Vec<LayerWood>)> {
+/// The design as built: what floats and what it weighs.
+#[derive(Debug, Clone)]
+pub struct AsBuilt {
+    /// The envelope: the stack of layer outlines as a closed mesh (posed frame, mm); cut-outs are
+    /// sealed inside it, so they displace water.
+    pub mesh: Mesh,
+    /// Each layer's wood as cut (struts and strips excluded: they are removed after gluing).
+    pub layers: Vec<LayerWood>,
+    /// Bolts and cast material (g, mm): fixed, whatever the plywood density.
+    pub dense: PointMass,
+}
+
+impl AsBuilt {
+    /// Total mass (g) and centre of gravity (mm) with layer `i`'s wood at `density(i)` (g/cm3),
+    /// plus the dense loading.
+    pub fn mass_at(&self, density: impl Fn(usize) -> f64) -> (f64, [f64; 3]) {
+        let mut acc = MassSum::default();
+        for (i, (v, c)) in self.layers.iter().enumerate() {
+            acc.add(v * density(i) / 1000.0, *c);
+        }
+        acc.add(self.dense.mass_g, self.dense.centroid_mm);
+        let p = acc.point();
+        (p.mass_g, p.centroid_mm)
+    }
+}
+
+/// The as-built envelope mesh, each layer's wood and the dense loading of `d.load`.
+pub fn as_built(d: &DesignFile) -> Result<AsBuilt> {
     let f = &d.frame;
     let outlines = d.layers.iter().map(|l| l.outline.clone()).collect();
     let slices = Slices::from_outlines(f.n, f.s0_mm, f.thickness_mm, outlines)?;
@@ -140,29 +180,150 @@ pub fn as_built(d: &DesignFile) -> Result<(Mesh, Vec<LayerWood>)> {
             )
         })
         .collect();
-    Ok((mesh, layers))
+    Ok(AsBuilt {
+        mesh,
+        layers,
+        dense: d.load.dense_mass(),
+    })
 }
 
-/// Mass (g) and centre of gravity (mm) of layers of `(volume mm3, centroid)` at per-layer densities.
-fn mass_of(layers: &[LayerWood], density: impl Fn(usize) -> f64) -> (f64, [f64; 3]) {
-    let (mut m, mut s) = (0.0, [0.0; 3]);
-    for (i, (v, c)) in layers.iter().enumerate() {
-        let dm = v * density(i) / 1000.0;
-        m += dm;
-        for k in 0..3 {
-            s[k] += dm * c[k];
+/// What one Monte Carlo density draw stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DensityUnit {
+    /// One density per layer (no job.json: the sheets are not known yet).
+    Layer,
+    /// One density per sheet of the job; a layer takes the area-weighted mix of its sheets.
+    Sheet,
+}
+
+/// Which sheets each layer's wood comes from, read from a job.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SheetShares {
+    /// Sheets in the job.
+    pub sheets: usize,
+    /// Per layer: `(sheet position, share of the layer's cut area)`, shares summing to 1; empty
+    /// for a layer without wood.
+    pub layers: Vec<Vec<(usize, f64)>>,
+}
+
+/// Area (mm2) enclosed by a closed polyline, whatever its orientation.
+fn polyline_area_mm2(p: &Polyline) -> f64 {
+    let n = p.points.len();
+    let mut s = 0.0;
+    for i in 0..n {
+        let (a, b) = (p.points[i], p.points[(i + 1) % n]);
+        s += a[0] * b[1] - b[0] * a[1];
+    }
+    (0.5 * s).abs()
+}
+
+/// The layer a piece id (`L012`, `L012-B`) belongs to.
+fn layer_of_piece(id: &str) -> Option<usize> {
+    let rest = id.strip_prefix('L')?;
+    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    let tail = &rest[digits.len()..];
+    (!digits.is_empty() && (tail.is_empty() || tail.starts_with('-')))
+        .then(|| digits.parse().ok())
+        .flatten()
+}
+
+/// Which sheets each layer of `d` was laid out on, by the cut area of its pieces in `job`.
+/// `source` names the job file in errors. Errors when the job does not belong to the design (a
+/// piece of a layer the design lacks, or a layer with wood and no piece).
+pub fn sheet_shares(d: &DesignFile, job: &Job, source: &Path) -> Result<SheetShares> {
+    let stale = |why: String| {
+        Error::Invalid(format!(
+            "{}: {why}; it was laid out from another design: re-run `buoyant layout` on this folder",
+            source.display()
+        ))
+    };
+    let mut area = vec![vec![0.0; job.sheets.len()]; d.layers.len()];
+    for (s, sheet) in job.sheets.iter().enumerate() {
+        for part in &sheet.parts {
+            let layer = layer_of_piece(&part.id).ok_or_else(|| {
+                stale(format!(
+                    "sheet {}: piece id '{}' names no layer",
+                    sheet.index, part.id
+                ))
+            })?;
+            let row = area.get_mut(layer).ok_or_else(|| {
+                stale(format!(
+                    "sheet {}: piece {} is on layer {layer}, the design has {} layers",
+                    sheet.index,
+                    part.id,
+                    d.layers.len()
+                ))
+            })?;
+            let outer: f64 = part.outer.iter().map(polyline_area_mm2).sum();
+            let inner: f64 = part.inner.iter().map(polyline_area_mm2).sum();
+            row[s] += (outer - inner).max(0.0);
         }
     }
-    (m, if m > 0.0 { s.map(|x| x / m) } else { [0.0; 3] })
+    let mut layers = Vec::with_capacity(d.layers.len());
+    for (i, (row, l)) in area.iter().zip(&d.layers).enumerate() {
+        let total: f64 = row.iter().sum();
+        if l.parts.is_empty() {
+            layers.push(Vec::new());
+            continue;
+        }
+        if !(total > 0.0) {
+            return Err(stale(format!(
+                "layer {i} has wood but no piece on any sheet"
+            )));
+        }
+        layers.push(
+            row.iter()
+                .enumerate()
+                .filter(|(_, a)| **a > 0.0)
+                .map(|(s, a)| (s, a / total))
+                .collect(),
+        );
+    }
+    Ok(SheetShares {
+        sheets: job.sheets.len(),
+        layers,
+    })
 }
 
-/// Verify a design.
+/// Read `DIR/job.json` if `buoyant make` or `layout` wrote one.
+pub fn read_job(dir: &Path) -> Result<Option<Job>> {
+    let path = dir.join("job.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(Error::io(&path, e)),
+    };
+    serde_json::from_str(&text).map(Some).map_err(|e| {
+        Error::Invalid(format!(
+            "{}: not a job file (line {}, column {}): {e}; re-run `buoyant layout`",
+            path.display(),
+            e.line(),
+            e.column()
+        ))
+    })
+}
+
+/// Verify a design, drawing one density per layer in the Monte Carlo.
 pub fn verify(d: &DesignFile, opts: &VerifyOptions) -> Result<VerifyReport> {
-    let (mesh, layers) = as_built(d)?;
+    verify_timed(d, None, opts, &mut Timings::start())
+}
+
+/// Verify a design; with `sheets` (from [`sheet_shares`]) the Monte Carlo draws one density per
+/// sheet. Each stage's wall time goes to `t`.
+pub fn verify_timed(
+    d: &DesignFile,
+    sheets: Option<&SheetShares>,
+    opts: &VerifyOptions,
+    t: &mut Timings,
+) -> Result<VerifyReport> {
+    let built = as_built(d)?;
+    let mesh = &built.mesh;
+    t.lap("as built");
     let rho = d.density_g_cm3;
-    let (mass, cg) = mass_of(&layers, |_| rho);
+    let (mass, cg) = built.mass_at(|_| rho);
     let body = |mass_g: f64, cg_mm: [f64; 3], fluid: f64| Body {
-        mesh: &mesh,
+        mesh,
         mass_g,
         cg_mm,
         fluid_density_g_cm3: fluid,
@@ -176,105 +337,98 @@ pub fn verify(d: &DesignFile, opts: &VerifyOptions) -> Result<VerifyReport> {
         )
     };
     let eq = crate::stability::equilibrium(&b0, [0.0, 0.0]).ok_or_else(sinks)?;
+    t.lap("equilibrium");
     let cr = d.hydrostatics.waterplane.center_of_roll_mm;
     let wl_err = |e: &Equilibrium, g: [f64; 3]| waterline_on_model(e, g, cr) - d.waterline_mm;
     let base_wl = wl_err(&eq, cg);
-    // Sensitivities by central differences, starting from the achieved pose.
-    let start = [eq.heel_deg, eq.trim_deg];
-    let solve = |b: &Body| crate::stability::equilibrium(b, start);
-    let tilt_between = |a: &Equilibrium, b: &Equilibrium| angle_between(a, b);
-    let (dp, dm) = (
-        solve(&body(mass * 1.01, cg, fluid)),
-        solve(&body(mass * 0.99, cg, fluid)),
+    let solve = |b: &Body| crate::stability::equilibrium_near(b, &eq);
+
+    // Sensitivities by central differences of full solves from the achieved pose, in parallel
+    // with the righting-arm curves. The material density scales the wood only.
+    let axis = d.hydrostatics.waterplane.i_min_axis;
+    let wood = |k: f64| built.mass_at(|_| rho * k);
+    let (sens, (c1, c2)) = rayon::join(
+        || {
+            let bodies = [wood(1.01), wood(0.99), (mass, cg), (mass, cg)];
+            let fl = [fluid, fluid, fluid * 1.01, fluid * 0.99];
+            let eqs: Vec<Option<Equilibrium>> = (0..4)
+                .into_par_iter()
+                .map(|i| solve(&body(bodies[i].0, bodies[i].1, fl[i])))
+                .collect();
+            (eqs, bodies)
+        },
+        || {
+            rayon::join(
+                || gz_curve(&b0, axis, opts.gz_step_deg),
+                || gz_curve(&b0, [-axis[1], axis[0]], opts.gz_step_deg),
+            )
+        },
     );
-    let (tilt_rho, wl_rho) = match (&dp, &dm) {
+    let (eqs, bodies) = sens;
+    let (tilt_rho, wl_rho) = match (&eqs[0], &eqs[1]) {
         (Some(p), Some(m)) => (
-            tilt_between(p, m) / 2.0,
-            (wl_err(p, cg) - wl_err(m, cg)) / 2.0,
+            angle_between(p, m) / 2.0,
+            (wl_err(p, bodies[0].1) - wl_err(m, bodies[1].1)) / 2.0,
         ),
         _ => (f64::NAN, f64::NAN),
     };
-    let (fp, fm) = (
-        solve(&body(mass, cg, fluid * 1.01)),
-        solve(&body(mass, cg, fluid * 0.99)),
-    );
-    let tilt_fluid = match (&fp, &fm) {
-        (Some(p), Some(m)) => tilt_between(p, m) / 2.0,
+    let tilt_fluid = match (&eqs[2], &eqs[3]) {
+        (Some(p), Some(m)) => angle_between(p, m) / 2.0,
         _ => f64::NAN,
     };
+    t.lap("sensitivity and GZ curves");
 
-    // Linearised response of the arms at the achieved pose.
-    let arms = |b: &Body, x: [f64; 2]| {
-        float_turned(b, heel_trim(x[0], x[1])).map(|f| [f.arm_mm[0], f.arm_mm[1]])
-    };
-    let r0 = [eq.floating.arm_mm[0], eq.floating.arm_mm[1]];
-    let h = 1e-3;
-    let jac = match (
-        arms(&b0, [start[0] + h, start[1]]),
-        arms(&b0, [start[0], start[1] + h]),
-    ) {
-        (Some(a), Some(b)) => [
-            [(a[0] - r0[0]) / h, (b[0] - r0[0]) / h],
-            [(a[1] - r0[1]) / h, (b[1] - r0[1]) / h],
-        ],
-        _ => [[f64::NAN; 2]; 2],
-    };
-    let dm_rel = 1e-4;
-    let dr_dm = arms(&body(mass * (1.0 + dm_rel), cg, fluid), start)
-        .map(|a| {
-            [
-                (a[0] - r0[0]) / (mass * dm_rel),
-                (a[1] - r0[1]) / (mass * dm_rel),
-            ]
-        })
-        .unwrap_or([0.0; 2]);
+    // Linearised response of the arms at the achieved pose (implicit function theorem).
+    let lin = crate::stability::Linearized::at(&b0, &eq);
     let area = eq.floating.hydrostatics.waterplane.area_mm2.max(1e-9);
-    let rot = heel_trim(start[0], start[1]);
-    let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
     let linear = |m: f64, g: [f64; 3]| -> ([f64; 2], f64) {
-        let dg = [g[0] - cg[0], g[1] - cg[1], g[2] - cg[2]];
-        let rdg = crate::pose::apply(rot, dg);
-        let dr = [
-            dr_dm[0] * (m - mass) - rdg[0],
-            dr_dm[1] * (m - mass) - rdg[1],
-        ];
-        let dx = [
-            -(jac[1][1] * dr[0] - jac[0][1] * dr[1]) / det,
-            -(-jac[1][0] * dr[0] + jac[0][0] * dr[1]) / det,
-        ];
-        let angles = [start[0] + dx[0], start[1] + dx[1]];
+        let angles = lin.angles(m, g);
         let wl = base_wl + (m - mass) * 1000.0 / (fluid * area);
         (angles, wl)
     };
     let sigma = d.density_std_g_cm3;
     let mut rng = rand_pcg::Pcg64::seed_from_u64(opts.seed);
-    let mut tilts = Vec::with_capacity(opts.monte_carlo);
-    let mut wls = Vec::with_capacity(opts.monte_carlo);
-    let mut lin_err: f64 = 0.0;
-    for s in 0..opts.monte_carlo {
-        let dens: Vec<f64> = (0..layers.len())
-            .map(|_| (rho + sigma * normal(&mut rng)).max(1e-6))
-            .collect();
-        let (m, g) = mass_of(&layers, |i| dens[i]);
+    // The draws stay sequential (one stream per seed); only the cheap linear model runs per sample.
+    let units = sheets.map_or(d.layers.len(), |s| s.sheets);
+    let mut draws = vec![0.0; units];
+    let mut samples: Vec<(f64, [f64; 3])> = Vec::with_capacity(opts.monte_carlo);
+    let mut layer_rho = vec![rho; d.layers.len()];
+    for _ in 0..opts.monte_carlo {
+        for x in draws.iter_mut() {
+            *x = (rho + sigma * normal(&mut rng)).max(1e-6);
+        }
+        match sheets {
+            Some(s) => {
+                for (r, shares) in layer_rho.iter_mut().zip(&s.layers) {
+                    *r = shares.iter().map(|&(k, w)| w * draws[k]).sum();
+                }
+            }
+            None => layer_rho.copy_from_slice(&draws),
+        }
+        samples.push(built.mass_at(|i| layer_rho[i]));
+    }
+    let mut tilts = Vec::with_capacity(samples.len());
+    let mut wls = Vec::with_capacity(samples.len());
+    for &(m, g) in &samples {
         let (angles, wl) = linear(m, g);
         let r = heel_trim(angles[0], angles[1]);
-        let tilt = r[2][2].clamp(-1.0, 1.0).acos().to_degrees();
-        if s < 3
-            && let Some(full) = crate::stability::equilibrium(&body(m, g, fluid), start)
-        {
-            lin_err = lin_err.max((full.tilt_deg - tilt).abs());
-        }
-        tilts.push(tilt);
+        tilts.push(r[2][2].clamp(-1.0, 1.0).acos().to_degrees());
         wls.push(wl.abs());
     }
-    let axis = d.hydrostatics.waterplane.i_min_axis;
-    let (c1, c2) = rayon::join(
-        || gz_curve(&b0, axis, opts.gz_step_deg),
-        || gz_curve(&b0, [-axis[1], axis[0]], opts.gz_step_deg),
-    );
+    // The first few samples solved in full bound the linearisation error.
+    let lin_err = samples
+        .par_iter()
+        .zip(&tilts)
+        .take(3)
+        .filter_map(|(&(m, g), &tilt)| {
+            solve(&body(m, g, fluid)).map(|full| (full.tilt_deg - tilt).abs())
+        })
+        .reduce(|| 0.0, f64::max);
+    t.lap("monte carlo");
     Ok(VerifyReport {
         mass_g: mass,
         center_of_gravity_mm: cg,
+        dense_mass_g: built.dense.mass_g,
         achieved_heel_deg: eq.heel_deg,
         achieved_trim_deg: eq.trim_deg,
         orientation_error_deg: eq.tilt_deg,
@@ -288,6 +442,12 @@ pub fn verify(d: &DesignFile, opts: &VerifyOptions) -> Result<VerifyReport> {
         mc_samples: opts.monte_carlo,
         mc_seed: opts.seed,
         mc_density_std_g_cm3: sigma,
+        mc_density_unit: if sheets.is_some() {
+            DensityUnit::Sheet
+        } else {
+            DensityUnit::Layer
+        },
+        mc_sheets: sheets.map(|s| s.sheets),
         mc_median_orientation_error_deg: percentile(&mut tilts, 0.5),
         mc_p95_orientation_error_deg: percentile(&mut tilts, 0.95),
         mc_median_waterline_error_mm: percentile(&mut wls, 0.5),
@@ -358,7 +518,13 @@ impl VerifyReport {
     pub fn render(&self) -> String {
         let mut s = String::new();
         let mut row = |k: &str, v: String| s += &format!("  {k:<34} {v}\n");
-        row("mass as built", format!("{:.2} g", self.mass_g));
+        row(
+            "mass as built",
+            format!(
+                "{:.2} g ({:.2} g bolts and cast)",
+                self.mass_g, self.dense_mass_g
+            ),
+        );
         row(
             "achieved heel / trim",
             format!(
@@ -393,11 +559,15 @@ impl VerifyReport {
         row(
             "Monte Carlo",
             format!(
-                "{} samples (seed {}, sigma {} g/cm3 per layer): orientation median {:.3} / p95 {:.3} deg, \
+                "{} samples (seed {}, sigma {} g/cm3 per {}): orientation median {:.3} / p95 {:.3} deg, \
                  waterline median {:.3} / p95 {:.3} mm",
                 self.mc_samples,
                 self.mc_seed,
                 self.mc_density_std_g_cm3,
+                match self.mc_sheets {
+                    Some(n) => format!("sheet, {n} sheets"),
+                    None => "layer".into(),
+                },
                 self.mc_median_orientation_error_deg,
                 self.mc_p95_orientation_error_deg,
                 self.mc_median_waterline_error_mm,
@@ -507,12 +677,240 @@ pub fn gz_png(r: &VerifyReport) -> Result<Vec<u8>> {
         .map_err(|e| Error::Invalid(format!("cannot encode the plot: {e}")))
 }
 
-/// Verify the design in `dir` and write `dir/verify.json` and `dir/gz.png`.
+/// Verify the design in `dir` and write `dir/verify.json` and `dir/gz.png`; when the folder holds
+/// a `job.json`, the Monte Carlo draws one density per sheet of it.
 pub fn verify_dir(dir: &Path, opts: &VerifyOptions) -> Result<VerifyReport> {
     let d = read_design(dir)?;
-    let r = verify(&d, opts)?;
+    let shares = match read_job(dir)? {
+        Some(job) => Some(sheet_shares(&d, &job, &dir.join("job.json"))?),
+        None => None,
+    };
+    let r = verify_timed(&d, shares.as_ref(), opts, &mut Timings::start())?;
     let json = serde_json::to_string_pretty(&r).map_err(|e| Error::Invalid(e.to_string()))?;
     crate::fsutil::write_atomic(&dir.join("verify.json"), json.as_bytes())?;
     crate::fsutil::write_atomic(&dir.join("gz.png"), &gz_png(&r)?)?;
     Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::OnceLock;
+
+    use super::*;
+    use crate::analyze::AnalyzeOptions;
+    use crate::design::{DesignOptions, design};
+    use crate::job::{JobPart, Sheet};
+    use crate::load::{BoltPlacement, LoadKind, LoadReport};
+    use crate::mesh::Units;
+    use crate::pose::{PoseSpec, Waterline};
+    use crate::shapes::cuboid;
+
+    /// A 200 x 120 x 60 box designed (hollow only) to float at 25 mm, made once.
+    fn box_design() -> &'static DesignFile {
+        static D: OnceLock<DesignFile> = OnceLock::new();
+        D.get_or_init(|| {
+            let dir = tempfile::tempdir().unwrap();
+            let stl = dir.path().join("box.stl");
+            cuboid([0.0; 3], [200.0, 120.0, 60.0])
+                .into_mesh()
+                .unwrap()
+                .write_stl(&stl)
+                .unwrap();
+            let opts = DesignOptions {
+                model: AnalyzeOptions {
+                    units: Units::Mm,
+                    pose: PoseSpec::default(),
+                    waterline: Some(Waterline::Mm(25.0)),
+                    fluid_density_g_cm3: 1.0,
+                    density_g_cm3: None,
+                },
+                material: "plywood-3mm".into(),
+                thickness_mm: None,
+                slice_dir: [0.0, 0.0, 1.0],
+                wall_mm: 6.0,
+                overlap_mm: 4.0,
+                pixel_mm: 2.0,
+                load: LoadKind::None,
+                bolt: "M8x40".into(),
+                cast: "cement".into(),
+                out: dir.path().to_path_buf(),
+            };
+            design(&stl, &opts, &mut Timings::start()).unwrap()
+        })
+    }
+
+    fn no_mc() -> VerifyOptions {
+        VerifyOptions {
+            monte_carlo: 0,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_point_mass_offset_sideways_heels_by_its_moment() {
+        let plain = box_design();
+        let base = verify(plain, &no_mc()).unwrap();
+        assert_eq!(base.dense_mass_g, 0.0);
+        // A 20 g bolt 40 mm to +y of the centre line, at mid height.
+        let mut d = plain.clone();
+        let at = [100.0, 60.0 + 40.0, 30.0];
+        d.load = LoadReport {
+            load: LoadKind::Bolts,
+            bolts: vec![BoltPlacement {
+                layer_start: 5,
+                layers: 10,
+                center_uv_mm: [at[0], at[1]],
+                center_mm: at,
+                mass_g: 20.0,
+            }],
+            ..Default::default()
+        };
+        let r = verify(&d, &no_mc()).unwrap();
+        assert!((r.mass_g - (base.mass_g + 20.0)).abs() < 1e-9);
+        assert_eq!(r.dense_mass_g, 20.0);
+        // C_G moves toward the bolt by its moment over the total mass.
+        let moment = 20.0 * (at[1] - base.center_of_gravity_mm[1]);
+        let dy = r.center_of_gravity_mm[1] - base.center_of_gravity_mm[1];
+        assert!((dy - moment / r.mass_g).abs() < 1e-9, "{dy}");
+        // The box heels about x (its least-stable axis) until C_B is under C_G: for a wall-sided
+        // body at small angles tan(heel) = offset / GM.
+        let want = (moment / r.mass_g).atan2(r.gm_mm).to_degrees();
+        assert!(
+            want > 1.0,
+            "the bolt should heel the box noticeably: {want}"
+        );
+        assert!(
+            (r.achieved_heel_deg.abs() - want).abs() < 0.01 * want,
+            "heel {} vs {want}",
+            r.achieved_heel_deg
+        );
+        // Heavier side down: the heel turns +y toward the water.
+        assert!(r.achieved_heel_deg < 0.0, "{}", r.achieved_heel_deg);
+        assert!(r.achieved_trim_deg.abs() < 0.1 * want && r.stable);
+        // 20 g sink the box by 20 cm3 over its waterplane.
+        let deeper = r.waterline_error_mm - base.waterline_error_mm;
+        assert!(
+            (deeper - 20_000.0 / (200.0 * 120.0)).abs() < 0.05,
+            "{deeper}"
+        );
+    }
+
+    #[test]
+    fn bolts_do_not_vary_with_the_plywood_density() {
+        let built = as_built(box_design()).unwrap();
+        let mut d = box_design().clone();
+        d.load.cast_mass_g = 50.0;
+        d.load.cast_centroid_mm = [100.0, 60.0, 10.0];
+        let loaded = as_built(&d).unwrap();
+        // Wood at density zero leaves only the dense loading.
+        let (m, c) = loaded.mass_at(|_| 0.0);
+        assert_eq!((m, c), (50.0, [100.0, 60.0, 10.0]));
+        let (m0, _) = built.mass_at(|_| 0.63);
+        let (m1, _) = loaded.mass_at(|_| 0.63);
+        assert!((m1 - m0 - 50.0).abs() < 1e-9);
+    }
+
+    fn job_part(id: &str, w: f64, h: f64) -> JobPart {
+        let rect = |w: f64, h: f64| Polyline {
+            points: vec![[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]],
+            closed: true,
+        };
+        JobPart {
+            id: id.into(),
+            nest_depth: 0,
+            engrave: vec![],
+            score: vec![],
+            inner: vec![rect(w / 2.0, h / 2.0)],
+            outer: vec![rect(w, h)],
+        }
+    }
+
+    fn job_of(sheets: Vec<Vec<JobPart>>) -> Job {
+        Job {
+            name: "box".into(),
+            material: "plywood-3mm".into(),
+            sheets: sheets
+                .into_iter()
+                .enumerate()
+                .map(|(i, parts)| Sheet {
+                    index: i + 1,
+                    width_mm: 300.0,
+                    height_mm: 200.0,
+                    parts,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn sheet_shares_weigh_a_split_layer_by_area() {
+        let d = box_design();
+        let n = d.layers.len();
+        // Layer 1 is split 3:1 over sheets 1 and 2; the rest sit on sheet 1 or 2 by parity.
+        let mut s1 = vec![job_part("L001-A", 30.0, 20.0)];
+        let mut s2 = vec![job_part("L001-B", 10.0, 20.0)];
+        for i in (0..n).filter(|&i| i != 1) {
+            let p = job_part(&format!("L{i:03}"), 50.0, 50.0);
+            if i % 2 == 0 { s1.push(p) } else { s2.push(p) }
+        }
+        let s = sheet_shares(d, &job_of(vec![s1, s2]), Path::new("job.json")).unwrap();
+        assert_eq!(s.sheets, 2);
+        assert_eq!(s.layers.len(), n);
+        assert_eq!(s.layers[0], vec![(0, 1.0)]);
+        assert_eq!(s.layers[3], vec![(1, 1.0)]);
+        let l1 = &s.layers[1];
+        assert_eq!(l1.len(), 2);
+        assert!((l1[0].1 - 0.75).abs() < 1e-12 && (l1[1].1 - 0.25).abs() < 1e-12);
+        // One sheet for everything: every layer takes the same draw, so the mass varies as a
+        // whole and the waterline spreads more than with independent layers.
+        let all: Vec<JobPart> = (0..n)
+            .map(|i| job_part(&format!("L{i:03}"), 5.0, 5.0))
+            .collect();
+        let one = sheet_shares(d, &job_of(vec![all]), Path::new("job.json")).unwrap();
+        let opts = VerifyOptions {
+            monte_carlo: 200,
+            ..Default::default()
+        };
+        let r = verify_timed(d, Some(&one), &opts, &mut Timings::start()).unwrap();
+        assert_eq!(r.mc_density_unit, DensityUnit::Sheet);
+        assert_eq!(r.mc_sheets, Some(1));
+        let per_layer = verify(d, &opts).unwrap();
+        assert_eq!(per_layer.mc_density_unit, DensityUnit::Layer);
+        assert_eq!(per_layer.mc_sheets, None);
+        // Independent layers average out by about sqrt(layers).
+        assert!(r.mc_p95_waterline_error_mm > 2.0 * per_layer.mc_p95_waterline_error_mm);
+    }
+
+    #[test]
+    fn a_job_of_another_design_is_refused() {
+        let d = box_design();
+        let n = d.layers.len();
+        let mut parts: Vec<JobPart> = (0..n)
+            .map(|i| job_part(&format!("L{i:03}"), 5.0, 5.0))
+            .collect();
+        parts.push(job_part(&format!("L{:03}", n + 4), 5.0, 5.0));
+        let e = sheet_shares(d, &job_of(vec![parts]), Path::new("dir/job.json")).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("dir/job.json") && m.contains("buoyant layout"),
+            "{m}"
+        );
+        let parts: Vec<JobPart> = (1..n)
+            .map(|i| job_part(&format!("L{i:03}"), 5.0, 5.0))
+            .collect();
+        let m = sheet_shares(d, &job_of(vec![parts]), Path::new("job.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(m.contains("layer 0 has wood but no piece"), "{m}");
+    }
+
+    #[test]
+    fn piece_ids_name_their_layer() {
+        assert_eq!(layer_of_piece("L012"), Some(12));
+        assert_eq!(layer_of_piece("L007-B"), Some(7));
+        assert_eq!(layer_of_piece("L1000-AA"), Some(1000));
+        assert_eq!(layer_of_piece("L012B"), None);
+        assert_eq!(layer_of_piece("strut"), None);
+        assert_eq!(layer_of_piece("L"), None);
+    }
 }

@@ -151,3 +151,89 @@ fn verify_without_a_design_says_what_to_do() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a design file"));
 }
+
+/// A frustum leaning to +x: 100 x 60 mm at the bottom, 70 x 45 mm at the top (flush on the +x
+/// side), 48 mm tall. Layer footprints shrink upward, so the largest-first nester fills sheet 1
+/// with the bottom layers; layer centroids move 15 mm in x from bottom to top.
+fn leaning_frustum(path: &Path) {
+    let mut soup = cuboid([0.0; 3], [1.0, 1.0, 1.0]);
+    for p in &mut soup.vertices {
+        let z = p[2];
+        let (x0, x1) = (30.0 * z, 100.0);
+        let (y0, y1) = (7.5 * z, 60.0 - 7.5 * z);
+        *p = [x0 + p[0] * (x1 - x0), y0 + p[1] * (y1 - y0), 48.0 * z];
+    }
+    soup.into_mesh().unwrap().write_stl(path).unwrap();
+}
+
+#[test]
+fn interleaved_sheets_spread_density_errors_over_the_stack() {
+    let dir = tempfile::tempdir().unwrap();
+    let stl = dir.path().join("frustum.stl");
+    leaning_frustum(&stl);
+    let mut report = Vec::new();
+    for order in ["sequential", "interleave"] {
+        let out = dir.path().join(order);
+        // The small K40 bed makes a few sheets; no part-in-part and no search time keep which
+        // layers share a sheet down to the order alone.
+        let o = run(&[
+            "make",
+            stl.to_str().unwrap(),
+            "--waterline",
+            "14",
+            "--wall",
+            "5",
+            "--overlap",
+            "3",
+            "--pixel",
+            "2",
+            "--machine",
+            "k40-grbl",
+            "--no-part-in-part",
+            "--time-budget",
+            "0",
+            "--order",
+            order,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        let sheets = summary["sheets"].as_u64().unwrap();
+        let o = run(&[
+            "verify",
+            out.to_str().unwrap(),
+            "--monte-carlo",
+            "4000",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(r["mc_density_unit"], "sheet", "{order}");
+        assert_eq!(r["mc_sheets"].as_u64(), Some(sheets), "{order}");
+        assert!(
+            sheets >= 3,
+            "{order}: {sheets} sheets are too few to tell the orders apart"
+        );
+        report.push((
+            sheets,
+            r["mc_p95_orientation_error_deg"].as_f64().unwrap(),
+            r["mc_p95_waterline_error_mm"].as_f64().unwrap(),
+        ));
+    }
+    // Sequential: each sheet holds a run of neighbouring layers, all off-centre the same way, so
+    // one dense sheet shifts C_G sideways. Interleaved: every sheet holds layers from the whole
+    // stack, whose offsets largely cancel, so the same sheet-to-sheet spread tilts it less. The
+    // waterline depends on the total mass only, about the same either way; the factor leaves
+    // room for the sampling noise of a 95th percentile of 4000 draws (about 3 %).
+    let (seq, int) = (report[0], report[1]);
+    assert!(
+        int.1 < 0.7 * seq.1,
+        "orientation p95: interleave {} deg vs sequential {} deg ({} vs {} sheets)",
+        int.1,
+        seq.1,
+        int.0,
+        seq.0
+    );
+}

@@ -721,4 +721,25 @@ mod tests {
         assert!((warm.trim_deg - again.trim_deg).abs() < 1e-7);
         assert!(warm.iterations <= again.iterations);
     }
+
+    #[test]
+    fn gz_curve_crossings_of_the_square_bar_match_the_closed_form() {
+        // Relative density 0.24: upright and corner-down (45 deg) are unstable, the stable heel
+        // satisfies tan(theta) = sqrt(12 s (1 - s) - 2), and by symmetry 90 - theta too.
+        let m = cuboid([0.0; 3], [200.0, 10.0, 10.0]).into_mesh().unwrap();
+        let s = 0.24f64;
+        let want = (12.0 * s * (1.0 - s) - 2.0).sqrt().atan().to_degrees();
+        let c = gz_curve(&body(&m, s), [1.0, 0.0], 5.0);
+        for (at, stable) in [(want, true), (45.0, false), (90.0 - want, true)] {
+            let e = c
+                .equilibria
+                .iter()
+                .find(|e| (e.heel_deg - at).abs() < 1.0)
+                .unwrap_or_else(|| panic!("no equilibrium near {at}: {:?}", c.equilibria));
+            assert!((e.heel_deg - at).abs() < 1e-6, "{} vs {at}", e.heel_deg);
+            assert_eq!(e.stable, stable, "at {at}");
+        }
+        let v = c.vanishing_stability_deg.unwrap();
+        assert!((v - 45.0).abs() < 1e-6, "{v}");
+    }
 }

@@ -547,6 +547,23 @@ pub fn gz_curve(body: &Body, axis: [f64; 2], step_deg: f64) -> GzCurve {
             });
         }
     }
+    // An equilibrium just below 0 (the design's own, when it floats a hair off the target) has no
+    // sample on its far side: its root from the slope at 0, if within one step.
+    if let (Some(p), Some(s)) = (points.first(), samples.first())
+        && p.heel_deg == 0.0
+        && sign(p.gz_mm) != 0.0
+    {
+        let root = -s.gz_mm / s.slope_mm;
+        if root.is_finite() && root < 0.0 && root > -step_deg {
+            equilibria.insert(
+                0,
+                GzEquilibrium {
+                    heel_deg: root,
+                    stable: s.slope_mm > 0.0,
+                },
+            );
+        }
+    }
     let vanishing = equilibria
         .iter()
         .find(|e| !e.stable && e.heel_deg > 0.0)
@@ -741,5 +758,25 @@ mod tests {
         }
         let v = c.vanishing_stability_deg.unwrap();
         assert!((v - 45.0).abs() < 1e-6, "{v}");
+    }
+
+    #[test]
+    fn gz_curve_reports_an_equilibrium_just_below_zero_heel() {
+        // C_G 0.05 mm to +y: the box settles at a small negative heel, below the first sample.
+        let m = cuboid([0.0; 3], [100.0, 60.0, 40.0]).into_mesh().unwrap();
+        let mut b = body(&m, 0.4);
+        b.cg_mm[1] += 0.05;
+        let eq = equilibrium(&b, [0.0, 0.0]).unwrap();
+        assert!(eq.heel_deg < -0.01 && eq.stable, "{eq:?}");
+        let c = gz_curve(&b, [1.0, 0.0], 5.0);
+        let first = c.equilibria[0];
+        assert!(first.stable, "{:?}", c.equilibria);
+        assert!(
+            (first.heel_deg - eq.heel_deg).abs() < 1e-4,
+            "{} vs {}",
+            first.heel_deg,
+            eq.heel_deg
+        );
+        assert!(c.vanishing_stability_deg.is_some_and(|v| v > 30.0));
     }
 }

@@ -1,6 +1,6 @@
 //! Benchmark of `design` (load to design.json) on Spot and Blub scaled to 3,700 cm3, 1/8 in layers,
 //! 2 mm pixels: hollow-only at waterlines plywood reaches, and with embedded bolts at waterlines it
-//! cannot; then `verify` with 1,000 Monte Carlo samples on each design.
+//! cannot (`verify_bench` times `verify` on the same designs).
 //!
 //! Run: `cargo run --release --example design_bench`.
 
@@ -11,7 +11,6 @@ use std::time::Instant;
 use buoyant::design::design;
 use buoyant::load::LoadKind;
 use buoyant::timings::Timings;
-use buoyant::verify::{VerifyOptions, verify};
 
 fn main() {
     for (name, up, waterline, load, bolt) in [
@@ -70,25 +69,5 @@ fn main() {
             best * 1e3
         );
         print!("{}", tm.render());
-        let t0 = Instant::now();
-        let vr = verify(
-            &d,
-            &VerifyOptions {
-                monte_carlo: 1000,
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        println!(
-            "  verify (1000 Monte Carlo samples): {:.0} ms",
-            t0.elapsed().as_secs_f64() * 1e3
-        );
-        println!("  {}", vr.verdict());
-        println!(
-            "  tilt per % density {:.3} deg, per % fluid density {:.3} deg, vanishing stability {:?} deg",
-            vr.tilt_per_density_pct_deg,
-            vr.tilt_per_fluid_density_pct_deg,
-            vr.vanishing_stability_deg
-        );
     }
 }

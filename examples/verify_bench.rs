@@ -1,51 +1,29 @@
 //! Benchmark of `verify` with 1,000 Monte Carlo samples on Spot and Blub designs scaled to
-//! 3,700 cm3 (1/8 in layers, 2 mm pixels, hollow only): Spot lying on its side at a 40 % waterline,
-//! Blub upright at 35 %. Prints the figures of the issue note and the wall time (best of 3).
+//! 3,700 cm3 (1/8 in layers, 2 mm pixels): hollow only (Spot lying on its side at a 40 % waterline,
+//! Blub upright at 35 %) and with M8x40 bolts (Spot at 70 %, Blub at 55 %). Prints the figures of
+//! the issue note and the wall time (best of 3).
 //!
 //! Run: `cargo run --release --example verify_bench`.
 
-use std::path::Path;
+mod common;
+
 use std::time::Instant;
 
-use buoyant::analyze::AnalyzeOptions;
-use buoyant::design::{DesignOptions, design};
-use buoyant::mesh::{Units, load};
-use buoyant::pose::{Orientation, PoseSpec, Waterline};
+use buoyant::design::design;
+use buoyant::load::LoadKind;
 use buoyant::timings::Timings;
 use buoyant::verify::{VerifyOptions, verify_timed};
 
 fn main() {
-    for (name, up, waterline) in [
-        ("spot", [1.0, 0.0, 0.0], 0.40),
-        ("blub", [0.0, 0.0, 1.0], 0.35),
+    for (name, up, waterline, load) in [
+        ("spot", [1.0, 0.0, 0.0], 0.40, LoadKind::None),
+        ("blub", [0.0, 0.0, 1.0], 0.35, LoadKind::None),
+        ("spot", [1.0, 0.0, 0.0], 0.70, LoadKind::Bolts),
+        ("blub", [0.0, 0.0, 1.0], 0.55, LoadKind::Bolts),
     ] {
-        let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"));
-        let v = load(&mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;
-        let scale = (3_700_000.0 / v).cbrt();
+        let mesh = common::mesh(name);
         let dir = tempfile::tempdir().unwrap();
-        let opts = DesignOptions {
-            model: AnalyzeOptions {
-                units: Units::Mm,
-                pose: PoseSpec {
-                    orientation: Orientation::Up(up),
-                    scale: Some(scale),
-                    height_mm: None,
-                },
-                waterline: Some(Waterline::Fraction(waterline)),
-                fluid_density_g_cm3: 1.0,
-                density_g_cm3: None,
-            },
-            material: "plywood-3mm".into(),
-            thickness_mm: None,
-            slice_dir: [0.0, 0.0, 1.0],
-            wall_mm: 6.0,
-            overlap_mm: 4.0,
-            pixel_mm: 2.0,
-            load: buoyant::load::LoadKind::None,
-            bolt: "M8x40".into(),
-            cast: "cement".into(),
-            out: dir.path().to_path_buf(),
-        };
+        let opts = common::design_options(&mesh, 3_700_000.0, up, waterline, load, dir.path());
         let d = match design(&mesh, &opts, &mut Timings::start()) {
             Ok(d) => d,
             Err(e) => {
@@ -71,9 +49,14 @@ fn main() {
         }
         let Some((r, tm)) = last else { continue };
         println!(
-            "{name} 3700 cm3 (up {up:?}, waterline {:.0} %, {} layers, hollow only, mass {:.1} g):",
+            "{name} 3700 cm3 (up {up:?}, waterline {:.0} %, {} layers, {}, mass {:.1} g):",
             waterline * 100.0,
             d.layers.len(),
+            if d.load.bolts.is_empty() {
+                "hollow only".to_string()
+            } else {
+                format!("{} x {} bolts", d.load.bolts.len(), opts.bolt)
+            },
             r.mass_g
         );
         println!(

@@ -733,7 +733,12 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
     let opts = a.layout.options()?;
     buoyant::machine::MachineCatalog::new(None).get(&opts.machine)?;
     let dir = a.design.out.clone();
-    design(a.design)?;
+    let check = !a.design.no_verify;
+    // The verdict comes after the layout, so its Monte Carlo draws one density per sheet.
+    design(DesignArgs {
+        no_verify: true,
+        ..a.design
+    })?;
     let d = buoyant::verify::read_design(&dir)?;
     let s = buoyant::make::layout(&dir, &d, &opts)?;
     print!("{}", s.render());
@@ -743,6 +748,16 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
         s.files.len() + 2,
         dir.display()
     );
+    if check {
+        let v = buoyant::verify::verify_dir(
+            &dir,
+            &buoyant::verify::VerifyOptions {
+                monte_carlo: 200,
+                ..Default::default()
+            },
+        )?;
+        eprintln!("{}", v.verdict());
+    }
     Ok(ExitCode::SUCCESS)
 }
 

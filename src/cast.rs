@@ -91,6 +91,15 @@ pub fn plan(
     let mut converged = false;
     loop {
         let layout = build_layout(ctx, &cells, &mut pocket, ratio);
+        if layout.released > 0 && !pocket.iter().any(|&x| x) {
+            return Err(Error::Invalid(format!(
+                "{}: no pour channel fits: no square of {CHANNEL_MM} mm over the casting runs straight \
+                 up to the outside inside the walls (T_wall {} mm) of every layer above; try another pose \
+                 or thinner walls",
+                ctx.path.display(),
+                ctx.wall_mm
+            )));
+        }
         if (converged && layout.released == 0) || iterations >= MAX_MOLD_ITERATIONS {
             return finish(ctx, &cells, &pocket, &layout, material, iterations);
         }
@@ -227,7 +236,10 @@ impl Cells {
 }
 
 /// A pour channel: a square column of `side` x `side` pixel cells with lower-left cell
-/// `(col, row)`, cut in layers `from..=to` above the casting it feeds (cast full in `from - 1`).
+/// `(col, row)` above the casting it feeds (cast full in layer `from - 1`). Layers `from..=to`
+/// hold the square wholly inside `W(A_j)` and are poured full; layers `to + 1..=top` are its mouth,
+/// where the square breaks through a sloping outline: cut (square ∩ A_j) but not poured, since the
+/// pour spills out of the first opening.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Channel {
     col: i32,
@@ -235,6 +247,7 @@ struct Channel {
     side: i32,
     from: usize,
     to: usize,
+    top: usize,
 }
 
 impl Channel {
@@ -252,6 +265,47 @@ impl Channel {
         (0..self.side)
             .flat_map(move |dr| (0..self.side).map(move |dc| (self.col + dc, self.row + dr)))
     }
+}
+
+/// The square `sq` as a polygon.
+fn square_polygon(sq: [f64; 4]) -> Polygon {
+    Polygon {
+        outer: vec![
+            [sq[0], sq[1]],
+            [sq[2], sq[1]],
+            [sq[2], sq[3]],
+            [sq[0], sq[3]],
+        ],
+        holes: vec![],
+    }
+}
+
+/// The part of the square `sq` inside layer `j`'s outline, with its area (mm2) and centroid (mm,
+/// layer frame).
+fn mouth_piece(ctx: &DesignContext, sq: [f64; 4], j: usize) -> (MultiPolygon, f64, [f64; 2]) {
+    let piece = geom2d::boolean(
+        ctx.slices.grid(),
+        ctx.slices.layer(j),
+        &[square_polygon(sq)],
+        BoolOp::Intersection,
+    );
+    let (mut a, mut m) = (0.0, [0.0, 0.0]);
+    for poly in &piece {
+        for (k, ring) in std::iter::once(&poly.outer).chain(&poly.holes).enumerate() {
+            let (ra, rc) = geom2d::ring_moments(ring);
+            // Outer rings add, holes subtract, whatever their stored orientation.
+            let ra = if k == 0 { ra.abs() } else { -ra.abs() };
+            a += ra;
+            m[0] += ra * rc[0];
+            m[1] += ra * rc[1];
+        }
+    }
+    let c = if a > 0.0 {
+        [m[0] / a, m[1] / a]
+    } else {
+        [0.0, 0.0]
+    };
+    (piece, a, c)
 }
 
 /// The mold and channels built around one pocket.
@@ -374,6 +428,26 @@ fn build_layout(ctx: &DesignContext, cells: &Cells, pocket: &mut [bool], ratio: 
                     fixed_net.add(pa * t * rho_cast, px[k].centroid_mm);
                 }
             }
+        }
+        // The mouth: cut, not poured; it still gets a mold so no hollow opens into it.
+        for j in ch.to + 1..=ch.top {
+            let (_, area, centre) = mouth_piece(ctx, ch.square(p), j);
+            let mut shell = MassSum::default();
+            shell.add(
+                area,
+                ctx.slices.frame().to_world(centre, ctx.slices.mid_mm(j)),
+            );
+            for (c, r) in ch.cells() {
+                cast[cells.at(j, c, r).expect("channel over pixels")] = true;
+                if let Some(k) = cells.pixel(j, c, r) {
+                    shell.add(-px[k].area_mm2, px[k].centroid_mm);
+                    if !pocket[k] {
+                        state[k] = PixelState::Void;
+                    }
+                }
+            }
+            let sp = shell.point();
+            fixed_net.add(-sp.mass_g * t * rho_wood, sp.centroid_mm);
         }
     }
     // Mold: 2D dilation by T_wall of each layer's cast cells, then every non-cast pixel within it
@@ -541,26 +615,29 @@ fn find_channel(
             side,
             from: l + 1,
             to: l,
+            top: l,
         };
         let sq = ch.square(p);
-        let mut to = l;
-        let mut open = false;
+        let (mut to, mut top) = (l, l);
+        let (mut mouth, mut out) = (false, false);
         for j in l + 1..nl {
-            if !open {
-                match square_side(ctx.regions.wall_inset(j), sq) {
-                    Side::Inside => {
-                        to = j;
-                        continue;
-                    }
-                    _ => open = true,
+            if !mouth {
+                if square_side(ctx.regions.wall_inset(j), sq) == Side::Inside {
+                    (to, top) = (j, j);
+                    continue;
                 }
+                mouth = true;
             }
-            if square_side(ctx.slices.layer(j), sq) != Side::Outside {
-                continue 'cand;
+            // Through the mouth the column may cross the outline until it is wholly outside; it
+            // must not meet the object again above that (the pour comes straight down).
+            match square_side(ctx.slices.layer(j), sq) {
+                Side::Outside => out = true,
+                _ if out => continue 'cand,
+                _ => top = j,
             }
         }
         if to > l {
-            return Some(Channel { to, ..ch });
+            return Some(Channel { to, top, ..ch });
         }
     }
     None
@@ -587,6 +664,7 @@ fn finish(
         pour.add(q.area_mm2 * t, q.centroid_mm);
     }
     let mut squares: Vec<Vec<[f64; 4]>> = vec![Vec::new(); nl];
+    let mut mouths: Vec<MultiPolygon> = vec![Vec::new(); nl];
     for ch in &layout.channels {
         for (j, sq) in squares.iter_mut().enumerate().take(ch.to + 1).skip(ch.from) {
             let s = ctx.slices.mid_mm(j);
@@ -616,6 +694,14 @@ fn finish(
                 pour.add(a * t, frame.to_world(uv, s));
             }
             sq.push(ch.square(p));
+        }
+        for (j, m) in mouths
+            .iter_mut()
+            .enumerate()
+            .take(ch.top + 1)
+            .skip(ch.to + 1)
+        {
+            m.extend(mouth_piece(ctx, ch.square(p), j).0);
         }
     }
     let volume = pour.point();
@@ -660,16 +746,11 @@ fn finish(
                 Fill::NonZero,
             )
         };
-        let holes: MultiPolygon = sqs
-            .iter()
-            .map(|s| Polygon {
-                outer: vec![[s[0], s[1]], [s[2], s[1]], [s[2], s[3]], [s[0], s[3]]],
-                holes: vec![],
-            })
-            .collect();
+        let mut holes: MultiPolygon = sqs.iter().map(|&s| square_polygon(s)).collect();
         if !holes.is_empty() {
             layer_cast = geom2d::boolean(g, &layer_cast, &holes, BoolOp::Union);
         }
+        holes.extend(mouths[j].iter().cloned());
         cast.push(layer_cast);
         extra.push(LayerExtra {
             holes,
@@ -868,7 +949,7 @@ mod tests {
         assert_eq!(pocket.iter().filter(|x| **x).count(), before);
         assert_eq!(lay.channels.len(), 1);
         let ch = lay.channels[0];
-        assert_eq!((ch.from, ch.to, ch.side), (5, 11, 4));
+        assert_eq!((ch.from, ch.to, ch.top, ch.side), (5, 11, 11, 4));
         let offs = wall_offsets(6.0, 2.0);
         for (i, q) in g.pixels().iter().enumerate() {
             let l = q.layer as i32;
@@ -898,6 +979,40 @@ mod tests {
         assert!(
             (15..=21).contains(&ch.col) && (11..=15).contains(&ch.row),
             "{ch:?}"
+        );
+    }
+
+    #[test]
+    fn channel_breaks_out_through_a_step_as_a_mouth() {
+        // Nine full layers, then three covering only the left half: the column over the pocket's
+        // centre (u 36..44 mm) crosses the step's edge at u = 40 mm.
+        let mut layers = vec![vec![rect(0.0, 0.0, 80.0, 60.0)]; 9];
+        layers.extend(vec![vec![rect(0.0, 0.0, 40.0, 60.0)]; 3]);
+        let s = Slices::from_outlines([0.0, 0.0, 1.0], 0.0, 3.0, layers).unwrap();
+        let r = Regions::new(&s, 6.0, 4.0).unwrap();
+        let g = FillGrid::new(&s, &r, 2.0, 0.63).unwrap();
+        let c = ctx(&s, &r, &g, 0.8);
+        let cells = Cells::new(&c);
+        let mut pocket: Vec<bool> = g
+            .pixels()
+            .iter()
+            .map(|q| {
+                (2..5).contains(&q.layer) && (15..25).contains(&q.col) && (11..19).contains(&q.row)
+            })
+            .collect();
+        let lay = build_layout(&c, &cells, &mut pocket, 2.37 / 0.63);
+        assert_eq!(lay.channels.len(), 1);
+        let ch = lay.channels[0];
+        assert_eq!((ch.from, ch.to, ch.top), (5, 8, 11), "{ch:?}");
+        // Fixed beyond the pocket: layers 5..=7 pour cement into 64 mm2 of pixels of C; layer 8
+        // (outside C_8) swaps 64 mm2 of shell wood for cement; the mouth (layers 9..=11) cuts
+        // 4 x 8 mm of shell wood each and pours nothing.
+        let (t, rc, rw) = (3.0, 2.37e-3, 0.63e-3);
+        let want = 3.0 * 64.0 * t * rc + 64.0 * t * (rc - rw) - 3.0 * 32.0 * t * rw;
+        assert!(
+            (lay.fixed_net.mass_g - want).abs() < 1e-9,
+            "{} g vs {want} g",
+            lay.fixed_net.mass_g
         );
     }
 

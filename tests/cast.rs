@@ -170,7 +170,6 @@ fn box_at_85_percent_is_infeasible_hollow_and_feasible_cast() {
 }
 
 #[test]
-#[ignore = "needs the bolts planner (src/bolts.rs, on main soon): --load auto tries bolts before cast"]
 fn auto_finds_a_loaded_design_for_the_heavy_box() {
     let dir = tempfile::tempdir().unwrap();
     let o = design_box(dir.path(), "auto");

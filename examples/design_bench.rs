@@ -1,6 +1,6 @@
 //! Benchmark of `design` (load to design.json) on Spot and Blub scaled to 3,700 cm3, 1/8 in layers,
-//! 2 mm pixels: hollow-only at waterlines plywood reaches, and with embedded bolts at waterlines it
-//! cannot (`verify_bench` times `verify` on the same designs).
+//! 2 mm pixels: hollow-only at waterlines plywood reaches, and with embedded bolts or cast cement at
+//! waterlines it cannot (`verify_bench` times `verify` on such designs).
 //!
 //! Run: `cargo run --release --example design_bench`.
 
@@ -19,6 +19,8 @@ fn main() {
         ("spot", [1.0, 0.0, 0.0], 0.70, LoadKind::Bolts, "M8x40"),
         ("spot", [1.0, 0.0, 0.0], 0.70, LoadKind::Bolts, "M10x50"),
         ("blub", [0.0, 0.0, 1.0], 0.55, LoadKind::Bolts, "M8x40"),
+        ("spot", [1.0, 0.0, 0.0], 0.65, LoadKind::Cast, ""),
+        ("spot", [1.0, 0.0, 0.0], 0.75, LoadKind::Cast, ""),
     ] {
         let mesh = common::mesh(name);
         let dir = tempfile::tempdir().unwrap();
@@ -45,13 +47,19 @@ fn main() {
         let Some((d, tm)) = last else { continue };
         let r = &d.report;
         let s = d.summary();
-        let loading = if s.bolts.count > 0 {
-            format!(
+        let loading = match load {
+            LoadKind::Bolts => format!(
                 ", {} x {bolt} ({:.1} g, {:?})",
                 s.bolts.count, s.bolts.mass_g, s.bolts.solver
-            )
-        } else {
-            String::new()
+            ),
+            LoadKind::Cast => format!(
+                ", cast {:.1} cm3 = {:.1} g of {}, {} mold iterations",
+                s.cast_volume_mm3 / 1000.0,
+                s.cast_mass_g,
+                opts.cast,
+                s.mold_iterations
+            ),
+            _ => String::new(),
         };
         println!(
             "{name} 3700 cm3 (up {up:?}, waterline {:.0} %{loading}): {} layers, {} variables, {} fractional, \

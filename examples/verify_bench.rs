@@ -1,7 +1,7 @@
 //! Benchmark of `verify` with 1,000 Monte Carlo samples on Spot and Blub designs scaled to
 //! 3,700 cm3 (1/8 in layers, 2 mm pixels): hollow only (Spot lying on its side at a 40 % waterline,
-//! Blub upright at 35 %) and with M8x40 bolts (Spot at 70 %, Blub at 55 %). Prints the figures of
-//! the issue note and the wall time (best of 3).
+//! Blub upright at 35 %), with M8x40 bolts (Spot at 70 %, Blub at 55 %) and with cast cement (Spot at
+//! 65 %). Prints the figures of the issue note and the wall time (best of 3).
 //!
 //! Run: `cargo run --release --example verify_bench`.
 
@@ -20,6 +20,7 @@ fn main() {
         ("blub", [0.0, 0.0, 1.0], 0.35, LoadKind::None),
         ("spot", [1.0, 0.0, 0.0], 0.70, LoadKind::Bolts),
         ("blub", [0.0, 0.0, 1.0], 0.55, LoadKind::Bolts),
+        ("spot", [1.0, 0.0, 0.0], 0.65, LoadKind::Cast),
     ] {
         let mesh = common::mesh(name);
         let dir = tempfile::tempdir().unwrap();
@@ -52,10 +53,10 @@ fn main() {
             "{name} 3700 cm3 (up {up:?}, waterline {:.0} %, {} layers, {}, mass {:.1} g):",
             waterline * 100.0,
             d.layers.len(),
-            if d.load.bolts.is_empty() {
-                "hollow only".to_string()
-            } else {
-                format!("{} x {} bolts", d.load.bolts.len(), opts.bolt)
+            match load {
+                LoadKind::Bolts => format!("{} x {} bolts", d.load.bolts.len(), opts.bolt),
+                LoadKind::Cast => format!("{:.0} g of cast {}", d.load.cast_mass_g, opts.cast),
+                _ => "hollow only".to_string(),
             },
             r.mass_g
         );

@@ -856,10 +856,7 @@ mod tests {
     use crate::slice::Slices;
 
     fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon {
-        Polygon {
-            outer: vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]],
-            holes: vec![],
-        }
+        Polygon::rect(x0, y0, x1, y1)
     }
 
     /// A box of `n` layers of `w` x `d` mm, 3 mm thick, slices along `dir`.

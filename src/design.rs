@@ -54,6 +54,26 @@ pub struct DesignOptions {
     pub out: PathBuf,
 }
 
+impl DesignOptions {
+    /// The command's defaults for `model`, writing to `out`: 1/8 in plywood sliced along z, 6 mm
+    /// walls, 4 mm overlaps, 2 mm pixels, no loading (M8x40 bolts and cement when asked).
+    pub fn new(model: AnalyzeOptions, out: &Path) -> DesignOptions {
+        DesignOptions {
+            model,
+            material: "plywood-3mm".into(),
+            thickness_mm: None,
+            slice_dir: [0.0, 0.0, 1.0],
+            wall_mm: 6.0,
+            overlap_mm: 4.0,
+            pixel_mm: 2.0,
+            load: LoadKind::None,
+            bolt: "M8x40".into(),
+            cast: "cement".into(),
+            out: out.to_path_buf(),
+        }
+    }
+}
+
 /// One layer of the design, in its layer frame (mm).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LayerDesign {

@@ -60,6 +60,14 @@ pub fn ring_moments(ring: &[[f64; 2]]) -> (f64, [f64; 2]) {
 }
 
 impl Polygon {
+    /// The axis-aligned rectangle `[x0, x1] x [y0, y1]` (mm), counter-clockwise.
+    pub fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon {
+        Polygon {
+            outer: vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]],
+            holes: vec![],
+        }
+    }
+
     /// Area (mm2): outer minus holes.
     pub fn area(&self) -> f64 {
         ring_signed_area(&self.outer).abs()

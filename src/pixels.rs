@@ -533,10 +533,7 @@ mod tests {
     use rand::{RngExt, SeedableRng};
 
     fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon {
-        Polygon {
-            outer: vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]],
-            holes: vec![],
-        }
+        Polygon::rect(x0, y0, x1, y1)
     }
 
     #[test]

@@ -716,25 +716,14 @@ mod tests {
                 .unwrap()
                 .write_stl(&stl)
                 .unwrap();
-            let opts = DesignOptions {
-                model: AnalyzeOptions {
-                    units: Units::Mm,
-                    pose: PoseSpec::default(),
-                    waterline: Some(Waterline::Mm(25.0)),
-                    fluid_density_g_cm3: 1.0,
-                    density_g_cm3: None,
-                },
-                material: "plywood-3mm".into(),
-                thickness_mm: None,
-                slice_dir: [0.0, 0.0, 1.0],
-                wall_mm: 6.0,
-                overlap_mm: 4.0,
-                pixel_mm: 2.0,
-                load: LoadKind::None,
-                bolt: "M8x40".into(),
-                cast: "cement".into(),
-                out: dir.path().to_path_buf(),
+            let model = AnalyzeOptions {
+                units: Units::Mm,
+                pose: PoseSpec::default(),
+                waterline: Some(Waterline::Mm(25.0)),
+                fluid_density_g_cm3: 1.0,
+                density_g_cm3: None,
             };
+            let opts = DesignOptions::new(model, dir.path());
             design(&stl, &opts, &mut Timings::start()).unwrap()
         })
     }

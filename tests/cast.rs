@@ -3,37 +3,18 @@
 //! at least T_wall, the pocket closed below and above except for its pour channel, the channel open
 //! to the outside, and the reported pour volume, mass error and C_G offset.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-use buoyant::geom2d::{BoolOp, Grid, Polygon, boolean, multi_area};
+use buoyant::geom2d::{BoolOp, Grid, boolean, multi_area};
 use buoyant::regions::boundary_distance_mm;
-use buoyant::shapes::cuboid;
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_buoyant"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn write_box(dir: &Path, size: [f64; 3]) -> String {
-    let p = dir.join("box.stl");
-    cuboid([0.0; 3], size)
-        .into_mesh()
-        .unwrap()
-        .write_stl(&p)
-        .unwrap();
-    p.to_string_lossy().into_owned()
-}
-
-fn polys(v: &serde_json::Value) -> Vec<Polygon> {
-    serde_json::from_value(v.clone()).unwrap()
-}
+use common::{polys, run_here as run, write_box};
 
 /// `design` of a 120 x 80 x 40 mm box asked to float with 85 % of its height submerged.
 fn design_box(dir: &Path, load: &str) -> Output {
-    let b = write_box(dir, [120.0, 80.0, 40.0]);
+    let b = write_box(dir, "box.stl", [120.0, 80.0, 40.0]);
     let out = dir.join("out");
     run(&[
         "design",
@@ -183,7 +164,7 @@ fn auto_finds_a_loaded_design_for_the_heavy_box() {
 #[test]
 fn cast_needs_layers_stacked_upward() {
     let dir = tempfile::tempdir().unwrap();
-    let b = write_box(dir.path(), [60.0, 40.0, 30.0]);
+    let b = write_box(dir.path(), "box.stl", [60.0, 40.0, 30.0]);
     let out = dir.path().join("out");
     let o = run(&[
         "design",

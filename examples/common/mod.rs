@@ -31,27 +31,19 @@ pub fn design_options(
     load: LoadKind,
     out: &Path,
 ) -> DesignOptions {
-    DesignOptions {
-        model: AnalyzeOptions {
-            units: Units::Mm,
-            pose: PoseSpec {
-                orientation: Orientation::Up(up),
-                scale: Some(scale_to(mesh, volume_mm3)),
-                height_mm: None,
-            },
-            waterline: Some(Waterline::Fraction(waterline)),
-            fluid_density_g_cm3: 1.0,
-            density_g_cm3: None,
+    let model = AnalyzeOptions {
+        units: Units::Mm,
+        pose: PoseSpec {
+            orientation: Orientation::Up(up),
+            scale: Some(scale_to(mesh, volume_mm3)),
+            height_mm: None,
         },
-        material: "plywood-3mm".into(),
-        thickness_mm: None,
-        slice_dir: [0.0, 0.0, 1.0],
-        wall_mm: 6.0,
-        overlap_mm: 4.0,
-        pixel_mm: 2.0,
+        waterline: Some(Waterline::Fraction(waterline)),
+        fluid_density_g_cm3: 1.0,
+        density_g_cm3: None,
+    };
+    DesignOptions {
         load,
-        bolt: "M8x40".into(),
-        cast: "cement".into(),
-        out: out.to_path_buf(),
+        ..DesignOptions::new(model, out)
     }
 }

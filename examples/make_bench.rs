@@ -1,6 +1,8 @@
-//! Benchmark of `make` on Spot and Blub scaled to 3,700 cm3: design, then layout for the generic
-//! 400 x 400 diode laser with and without part-in-part; sheets used against the lower bound,
-//! utilisation, nesting time and the wall time of the whole `make`.
+//! Benchmark of `make` on Spot and Blub scaled to 3,700 cm3 on 600 x 400 mm plywood sheets: design,
+//! then layout with and without part-in-part (Spot for the generic 400 x 400 diode laser, so the
+//! sheet is clipped to 400 x 400; Blub, whose layers are 390 mm long, for the 600 x 600 Sculpfun
+//! S30 Ultra class); pieces, sheets used against the lower bound, utilisation per sheet
+//! (min/mean/max), nesting time and the wall time of the whole `make`.
 //!
 //! Run: `cargo run --release --example make_bench` (nesting budget 20 s a layout, as `make`'s default).
 
@@ -16,9 +18,9 @@ use buoyant::pose::{Orientation, PoseSpec, Waterline};
 use buoyant::timings::Timings;
 
 fn main() {
-    for (name, up, waterline) in [
-        ("spot", [1.0, 0.0, 0.0], 0.40),
-        ("blub", [0.0, 0.0, 1.0], 0.35),
+    for (name, up, waterline, machine) in [
+        ("spot", [1.0, 0.0, 0.0], 0.40, "generic-grbl-diode"),
+        ("blub", [0.0, 0.0, 1.0], 0.35, "sculpfun-s30-ultra"),
     ] {
         let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"));
         let v = load(&mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;
@@ -51,7 +53,7 @@ fn main() {
         let t_design = t0.elapsed().as_secs_f64();
         for part_in_part in [true, false] {
             let lo = LayoutOptions {
-                machine: "generic-grbl-diode".into(),
+                machine: machine.into(),
                 parts: Default::default(),
                 rotation: RotationMode::Quarter,
                 part_in_part,
@@ -69,14 +71,23 @@ fn main() {
                 .iter()
                 .map(|u| format!("{:.0}%", u * 100.0))
                 .collect();
+            let u = &s.utilisation;
+            let (min, max) = u
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+            let mean = u.iter().sum::<f64>() / u.len().max(1) as f64;
             println!(
-                "{name} 3700 cm3, {} layers, part-in-part {part_in_part}: {} pieces, {} sheets (lower bound {}), \
-                 {} in cut-outs, utilisation [{}], nesting {:.1} s; make wall time {:.1} s (design {:.2} s + layout {:.1} s)",
+                "{name} 3700 cm3 on {machine}, {} layers, part-in-part {part_in_part}: {} pieces, {} sheets \
+                 (lower bound {}), {} in cut-outs, utilisation min/mean/max {:.0}/{:.0}/{:.0} % [{}], \
+                 nesting {:.1} s; make wall time {:.1} s (design {:.2} s + layout {:.1} s)",
                 d.layers.len(),
                 s.parts,
                 s.sheets,
                 s.sheets_lower_bound,
                 s.parts_in_holes,
+                100.0 * min,
+                100.0 * mean,
+                100.0 * max,
                 util.join(" "),
                 s.nesting_s,
                 t_design + t_layout,

@@ -526,7 +526,7 @@ pub fn write_job(job: &Job, machine: &Machine, catalog: &Catalog) -> Result<Vec<
 }
 
 /// The file name of sheet `index` of `count`: `out` itself for a single sheet, else `out` with
-/// `-sheet-N` before the extension.
+/// `-sheet-NN` (two digits at least, as the SVG, DXF and PNG files) before the extension.
 pub fn sheet_path(out: &Path, index: usize, count: usize) -> PathBuf {
     if count <= 1 {
         return out.to_path_buf();
@@ -539,7 +539,7 @@ pub fn sheet_path(out: &Path, index: usize, count: usize) -> PathBuf {
         .extension()
         .map(|s| format!(".{}", s.to_string_lossy()))
         .unwrap_or_default();
-    out.with_file_name(format!("{stem}-sheet-{index}{ext}"))
+    out.with_file_name(format!("{stem}-sheet-{index:02}{ext}"))
 }
 
 /// Read a job saved as JSON (`serde_json` of [`Job`]).
@@ -562,11 +562,34 @@ pub fn write_job_files(
     catalog: &Catalog,
     out: &Path,
 ) -> Result<Vec<(PathBuf, SheetGcode)>> {
+    let n = job.sheets.len();
+    write_programs(job, machine, catalog, |i| sheet_path(out, i, n))
+}
+
+/// Write one G-code file per sheet of `job` into `dir` (atomically), named like the sheet's SVG,
+/// DXF and PNG files: `<job name>-sheet-NN.gcode`, even for a single sheet.
+pub fn write_sheet_files(
+    job: &Job,
+    machine: &Machine,
+    catalog: &Catalog,
+    dir: &Path,
+) -> Result<Vec<(PathBuf, SheetGcode)>> {
+    write_programs(job, machine, catalog, |i| {
+        dir.join(format!("{}-sheet-{i:02}.gcode", job.name))
+    })
+}
+
+/// Writes the programs of every sheet, sheet `i` (1-based) to `path_of(i)`.
+fn write_programs(
+    job: &Job,
+    machine: &Machine,
+    catalog: &Catalog,
+    path_of: impl Fn(usize) -> PathBuf,
+) -> Result<Vec<(PathBuf, SheetGcode)>> {
     let programs = write_job(job, machine, catalog)?;
-    let n = programs.len();
-    let mut written = Vec::with_capacity(n);
+    let mut written = Vec::with_capacity(programs.len());
     for (i, g) in programs.into_iter().enumerate() {
-        let path = sheet_path(out, i + 1, n);
+        let path = path_of(i + 1);
         crate::fsutil::write_atomic(&path, g.text.as_bytes())?;
         written.push((path, g));
     }
@@ -771,7 +794,7 @@ mod tests {
         );
         assert_eq!(
             sheet_path(Path::new("a/job.gcode"), 2, 3),
-            PathBuf::from("a/job-sheet-2.gcode")
+            PathBuf::from("a/job-sheet-02.gcode")
         );
     }
 }

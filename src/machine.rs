@@ -19,6 +19,10 @@ const BUILTIN: &[(&str, &str)] = &[
     ),
     ("k40-grbl.yaml", include_str!("../machines/k40-grbl.yaml")),
     ("ortur-lm2.yaml", include_str!("../machines/ortur-lm2.yaml")),
+    (
+        "sculpfun-s30-ultra.yaml",
+        include_str!("../machines/sculpfun-s30-ultra.yaml"),
+    ),
 ];
 
 /// The only controller firmware buoyant drives.
@@ -329,7 +333,15 @@ mod tests {
     fn builtins_parse_and_have_material_settings() {
         let all = MachineCatalog { dir: None }.all().unwrap();
         let names: Vec<&str> = all.iter().map(|m| m.name.as_str()).collect();
-        assert_eq!(names, ["generic-grbl-diode", "k40-grbl", "ortur-lm2"]);
+        assert_eq!(
+            names,
+            [
+                "generic-grbl-diode",
+                "k40-grbl",
+                "ortur-lm2",
+                "sculpfun-s30-ultra"
+            ]
+        );
         let ply = Catalog::new(None).sheet("plywood-3mm").unwrap();
         for m in &all {
             let l = m.laser_settings(&ply).unwrap();

@@ -46,7 +46,7 @@ enum Command {
         /// Machine profile name.
         #[arg(long)]
         machine: String,
-        /// Output file; with several sheets, `-sheet-N` is added before the extension.
+        /// Output file; with several sheets, `-sheet-NN` is added before the extension.
         #[arg(long)]
         out: PathBuf,
         /// Folder of extra machine profiles.

@@ -97,9 +97,14 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
     } else {
         machine.kerf_mm
     };
+    let mut no = NestOptions::new(sheet.sheet);
+    no.bed_mm = Some([machine.bed.width_mm, machine.bed.height_mm]);
+    let usable = no.usable_rect_mm();
     stage("parts: struts, strip, labels, kerf");
     let popts = PartsOptions {
         kerf_mm: kerf,
+        // The strip goes where every piece fits the usable sheet, when some side allows it.
+        fit_mm: Some([usable[2] - usable[0], usable[3] - usable[1]]),
         ..opts.parts.clone()
     };
     let pieces = parts::build(design, &popts)?.pieces;
@@ -112,8 +117,6 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
             polygon: p.cut.clone(),
         })
         .collect();
-    let mut no = NestOptions::new(sheet.sheet);
-    no.bed_mm = Some([machine.bed.width_mm, machine.bed.height_mm]);
     // Cut paths already carry half the kerf; keep the profile's margin between neighbouring cuts.
     no.spacing_mm = kerf + sheet.sheet.margin_mm;
     no.rotation = opts.rotation;
@@ -153,12 +156,7 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
     write_overview_png(&ov, &overview, (opts.png_px_per_mm / 2.0).max(0.5))?;
     files.push(ov);
     stage("G-code per sheet");
-    let gcode = crate::gcode::write_job_files(
-        &job,
-        &machine,
-        &catalog,
-        &dir.join(format!("{}.gcode", design.name)),
-    )?;
+    let gcode = crate::gcode::write_sheet_files(&job, &machine, &catalog, dir)?;
     let (mut cut, mut time) = (0.0, 0.0);
     for (path, g) in &gcode {
         cut += g.laser_length_mm;

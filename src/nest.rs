@@ -721,7 +721,16 @@ impl<'a> Nester<'a> {
     /// for every rotation; the pose with the smallest right extent (then top extent) wins.
     fn find_position(&self, bin: &Bin, part: usize) -> Option<(f64, [f64; 2])> {
         let prep = &self.prepared[part];
-        let fb = bin.free_box;
+        // The engine keeps outlines half the slack inside the usable area: scanning from the very
+        // edge would make a snug part (a few mm to spare) collide at every grid position.
+        let inset = slack_mm(self.opts.spacing_mm);
+        let fb0 = bin.free_box;
+        let fb = [
+            fb0[0] + inset,
+            fb0[1] + inset,
+            fb0[2] - inset,
+            fb0[3] - inset,
+        ];
         let mut best: Option<((f64, f64), f64, [f64; 2])> = None;
         for &(rot, rb) in &prep.rotations {
             let (w, h) = (rb[2] - rb[0], rb[3] - rb[1]);
@@ -1007,6 +1016,27 @@ mod tests {
         // Bottom-left packing keeps the gap close to the spacing.
         assert!(d < 2.5, "gap {d} mm is wasteful");
         assert_eq!(out.report.lower_bound, 1);
+    }
+
+    #[test]
+    fn a_snug_part_fits_an_empty_sheet() {
+        // A layer 262 x 385.6 mm on a 400 x 400 sheet with 5 mm margin: 4.4 mm to spare.
+        let mut o = NestOptions::new(SheetSize {
+            width_mm: 400.0,
+            height_mm: 400.0,
+            margin_mm: 5.0,
+        });
+        o.spacing_mm = 5.15;
+        o.improve_iterations = 0;
+        let parts = vec![NestPart {
+            id: "L028".into(),
+            group: 28,
+            polygon: rect(262.0, 385.6),
+        }];
+        let out = nest(&parts, &o).unwrap();
+        let b = out.sheets[0].placements[0].placed(&parts[0].polygon).bbox();
+        assert!(b[0] >= 5.0 - 1e-9 && b[1] >= 5.0 - 1e-9, "{b:?}");
+        assert!(b[2] <= 395.0 + 1e-9 && b[3] <= 395.0 + 1e-9, "{b:?}");
     }
 
     #[test]

@@ -4,14 +4,16 @@
 //! triangulation over one point inside each part, reduced to its minimum spanning tree by default,
 //! minus the struts the user drops), every layer gets the alignment strip at the same layer-plane
 //! coordinates, reaching from a common registration line `u = u_reg_mm` to the wood, and each
-//! piece gets its label, optional glue guide and kerf-compensated cut path.
+//! piece gets its label, optional glue guide and kerf-compensated cut path. The registration edge
+//! is on whichever of the four sides, and the band at whichever height, gives the smallest
+//! pieces (sum of bounding boxes), preferring choices where every piece fits the sheet.
 //!
 //! Guarantees of [`Parts`]: every piece's `outline` is one polygon (parts, struts and strip unioned
 //! by i_overlay on one grid); the strip band `v in [v0_mm, v0_mm + width_mm]` from `u_reg_mm` is
-//! inside one piece of every layer with wood; each strut joins the nearest boundary points of the
+//! inside one piece of every layer with wood (strip frame, [`StripInfo`]); each strut joins the nearest boundary points of the
 //! two parts it connects; score lines are the parts' boundaries inside the scaffolding, so breaking
-//! the scaffolding off along them restores the designed parts; labels of the piece that carries
-//! the strip lie on the strip's free end (never on the model's faces). Struts and strip are
+//! the scaffolding off along them restores the designed parts; labels lie on the strip's run up to
+//! the piece's wood when they fit there, else on a face glued to a neighbouring layer. Struts and strip are
 //! scaffolding: they are not part of the design's mass. All in the layer frame, mm.
 
 use std::fmt;
@@ -107,6 +109,9 @@ pub struct PartsOptions {
     pub label_height_mm: f64,
     /// Engrave the outline of layer i+1 on layer i.
     pub glue_guide: bool,
+    /// The largest piece the sheet takes, `[width, height]` (mm, e.g. the usable sheet): the
+    /// strip's side and band are chosen so every piece fits when some choice allows it.
+    pub fit_mm: Option<[f64; 2]>,
 }
 
 impl Default for PartsOptions {
@@ -119,6 +124,7 @@ impl Default for PartsOptions {
             kerf_mm: 0.15,
             label_height_mm: 5.0,
             glue_guide: true,
+            fit_mm: None,
         }
     }
 }
@@ -206,17 +212,33 @@ impl StrutInfo {
     }
 }
 
-/// The alignment strip's fixed place, shared by every layer (layer coordinates, mm).
+/// The alignment strip's fixed place, shared by every layer, in the strip frame (mm): the layer
+/// frame turned counter-clockwise by `quarter_turns` x 90 degrees, so that the registration edge
+/// is the line `u = u_reg_mm` on the low-u side of all wood, whichever side of the layer it is on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StripInfo {
-    /// The registration line `u = u_reg_mm`: every strip starts there.
+    /// Quarter turns (0..=3, counter-clockwise) from the layer frame to the strip frame.
+    pub quarter_turns: u32,
+    /// The registration line `u = u_reg_mm` (strip frame): every strip starts there.
     pub u_reg_mm: f64,
     /// Lower edge of the band (mm).
     pub v0_mm: f64,
     /// Band width (mm): the strip spans `v in [v0_mm, v0_mm + width_mm]`.
     pub width_mm: f64,
-    /// Length of the strip's free end (mm) kept clear of wood on every layer, where labels go.
+    /// Length of the strip's free end (mm) kept clear of wood on every layer.
     pub free_length_mm: f64,
+}
+
+impl StripInfo {
+    /// A layer-frame point in the strip frame (mm).
+    pub fn to_strip_frame(&self, p: [f64; 2]) -> [f64; 2] {
+        geom2d::rotate_translate(p, 90.0 * self.quarter_turns as f64, [0.0, 0.0])
+    }
+
+    /// A strip-frame point in the layer frame (mm).
+    pub fn to_layer_frame(&self, p: [f64; 2]) -> [f64; 2] {
+        geom2d::rotate_translate(p, -90.0 * self.quarter_turns as f64, [0.0, 0.0])
+    }
 }
 
 /// Every piece of every layer.
@@ -535,48 +557,44 @@ pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
             )));
         }
     }
-    // Global extent of the wood, for the registration line, the strip band and the grid.
-    let mut ext = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    for l in layers {
-        for p in &l.parts {
-            let b = p.bbox();
-            ext = [
-                ext[0].min(b[0]),
-                ext[1].min(b[1]),
-                ext[2].max(b[2]),
-                ext[3].max(b[3]),
-            ];
-        }
-    }
-    if !ext[0].is_finite() {
+    if layers.iter().all(|l| l.parts.is_empty()) {
         return Err(Error::Invalid(format!(
             "design {:?}: no layer has any wood to cut",
             design.name
         )));
     }
-    // Label length at full size: the strip's free end is kept at least this long on every layer.
+    // The strip's free end only has to clear the wood of every layer (the registration edge must
+    // not touch wood); a layer whose own wood starts farther in carries its label there.
     let margin = (0.15 * w).min(1.0);
-    let longest_label = layers
-        .iter()
-        .map(|l| {
-            let b = crate::job::polylines_bbox(&crate::labels::text_polylines(
-                &format!("{} L{:03}-AA", design.name, l.index),
-                opts.label_height_mm.min(w - 2.0 * margin),
-                [0.0, 0.0],
-            ));
-            if b[2] > b[0] { b[2] - b[0] } else { 0.0 }
-        })
-        .fold(0.0, f64::max);
     let clearance = (3.0f64).max(0.5 * sw + 1.0);
-    let free_length_mm = longest_label + 2.0 * margin + clearance;
+    let free_length_mm = clearance;
+    // The side of the registration edge and the band: the frame (a quarter turn of the layer
+    // frame) and band with the smallest pieces, preferring those where every piece fits the sheet.
+    // (quarter turns, band v0, its score, the turned layers, their wood extent)
+    type Frame = (u32, f64, BandScore, Vec<MultiPolygon>, [f64; 4]);
+    let mut best: Option<Frame> = None;
+    for turns in 0..4u32 {
+        let turned: Vec<MultiPolygon> = layers
+            .iter()
+            .map(|l| {
+                l.parts
+                    .iter()
+                    .map(|p| p.transformed(90.0 * turns as f64, [0.0, 0.0]))
+                    .collect()
+            })
+            .collect();
+        let ext = wood_extent(&turned);
+        let (v0, score) = choose_band(&turned, w, ext, ext[0] - free_length_mm, opts);
+        if best.as_ref().is_none_or(|b| score.better_than(&b.2)) {
+            best = Some((turns, v0, score, turned, ext));
+        }
+    }
+    let Some((turns, v0, _, turned, ext)) = best else {
+        return Err(Error::Invalid("no strip frame".into()));
+    };
     let u_reg = ext[0] - free_length_mm;
-    let v0 = choose_band(design, w, ext);
     let strip = StripInfo {
+        quarter_turns: turns,
         u_reg_mm: u_reg,
         v0_mm: v0,
         width_mm: w,
@@ -598,8 +616,7 @@ pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
 
     let mut pieces = Vec::new();
     let mut struts = Vec::new();
-    for (li, layer) in layers.iter().enumerate() {
-        let parts = &layer.parts;
+    for (li, parts) in turned.iter().enumerate() {
         if parts.is_empty() {
             continue;
         }
@@ -717,20 +734,30 @@ pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
             let scaffold_rings: Vec<&[[f64; 2]]> = scaffold.iter().map(Vec::as_slice).collect();
             let score = clip_rings_inside(&grid, &wood_rings, &scaffold_rings);
             let text = format!("{} {id}", design.name);
-            let mut engrave = if k == strip_piece {
-                let bx = [
-                    u_reg + margin,
-                    v0 + margin,
-                    (free_end - clearance).min(u_reg + free_length_mm - margin),
-                    v0 + w - margin,
-                ];
-                fit_text(&text, opts.label_height_mm, bx, true)
+            // The strip's run up to this layer's wood is free of wood: the label goes there when
+            // it fits at 60 % of its size or more.
+            let label_h = opts.label_height_mm.min(w - 2.0 * margin);
+            let strip_box = [
+                u_reg + margin,
+                v0 + margin,
+                free_end - clearance,
+                v0 + w - margin,
+            ];
+            let full = crate::job::polylines_bbox(&crate::labels::text_polylines(
+                &text,
+                label_h,
+                [0.0, 0.0],
+            ));
+            let on_strip =
+                k == strip_piece && strip_box[2] - strip_box[0] >= 0.6 * (full[2] - full[0]);
+            let mut engrave = if on_strip {
+                fit_text(&text, opts.label_height_mm, strip_box, true)
             } else {
-                // No strip on this piece: engrave a face that gets glued to a neighbour.
+                // No room on a strip: engrave a face that gets glued to a neighbour.
                 let mut spot = None;
                 for nb in [li + 1, li.wrapping_sub(1)] {
-                    if let Some(n) = layers.get(nb) {
-                        let glued = geom2d::boolean(&grid, &wood, &n.parts, BoolOp::Intersection);
+                    if let Some(n) = turned.get(nb) {
+                        let glued = geom2d::boolean(&grid, &wood, n, BoolOp::Intersection);
                         spot = label_box_on(&grid, &glued, opts.label_height_mm);
                         if spot.is_some() {
                             break;
@@ -744,26 +771,58 @@ pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
                 }
             };
             if opts.glue_guide
-                && let Some(next) = layers.get(li + 1)
+                && let Some(next) = turned.get(li + 1)
             {
-                let guide = geom2d::rings(&next.parts);
+                let guide = geom2d::rings(next);
                 engrave.extend(clip_rings_inside(&grid, &guide, &wood_rings));
             }
+            // Back to the layer frame (quarter turns are exact).
+            let back = -90.0 * turns as f64;
+            let lines_back = |ls: Vec<Polyline>| -> Vec<Polyline> {
+                ls.into_iter()
+                    .map(|l| Polyline {
+                        points: geom2d::transform_ring(&l.points, back, [0.0, 0.0]),
+                        closed: l.closed,
+                    })
+                    .collect()
+            };
             pieces.push(Piece {
                 id,
                 layer: li,
-                outline,
-                cut,
-                score,
-                engrave,
+                outline: outline.transformed(back, [0.0, 0.0]),
+                cut: cut.transformed(back, [0.0, 0.0]),
+                score: lines_back(score),
+                engrave: lines_back(engrave),
             });
         }
+    }
+    for s in &mut struts {
+        s.ends_mm = s.ends_mm.map(|p| strip.to_layer_frame(p));
     }
     Ok(Parts {
         pieces,
         struts,
         strip,
     })
+}
+
+/// The bounding box of all wood of `layers` (mm); infinite when there is none.
+fn wood_extent(layers: &[MultiPolygon]) -> [f64; 4] {
+    let mut ext = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for b in layers.iter().flatten().map(Polygon::bbox) {
+        ext = [
+            ext[0].min(b[0]),
+            ext[1].min(b[1]),
+            ext[2].max(b[2]),
+            ext[3].max(b[3]),
+        ];
+    }
+    ext
 }
 
 /// Smallest u >= `from` where the line v = `y` enters `p`, if it does.
@@ -784,15 +843,56 @@ fn first_crossing(p: &Polygon, y: f64, from: f64) -> Option<f64> {
     best
 }
 
-/// The strip band's lower edge: where the most layers have wood across the band (three lines in
-/// it), ties to the band nearest the middle of the wood.
-fn choose_band(design: &DesignFile, w: f64, ext: [f64; 4]) -> f64 {
-    let spans: Vec<Vec<[f64; 2]>> = design
-        .layers
+/// How good a strip frame and band are; see [`BandScore::better_than`].
+#[derive(Debug, Clone, Copy)]
+struct BandScore {
+    /// Pieces whose bounding box (plus the kerf) fits no orientation of `PartsOptions::fit_mm`.
+    misfits: usize,
+    /// Sum of the pieces' bounding-box areas (mm2): long strips and bands outside a layer cost.
+    bbox_area_mm2: f64,
+    /// Layers with wood across the band (on three lines in it, summed).
+    crossings: usize,
+    /// Distance of the band from the middle of the wood (mm).
+    off_middle_mm: f64,
+}
+
+impl BandScore {
+    /// Fewer misfits, then a smaller bounding-box sum (beyond rounding), then more crossings, then
+    /// nearer the middle.
+    fn better_than(&self, o: &BandScore) -> bool {
+        if self.misfits != o.misfits {
+            return self.misfits < o.misfits;
+        }
+        let tol = 1e-9 * self.bbox_area_mm2.max(o.bbox_area_mm2);
+        if (self.bbox_area_mm2 - o.bbox_area_mm2).abs() > tol {
+            return self.bbox_area_mm2 < o.bbox_area_mm2;
+        }
+        if self.crossings != o.crossings {
+            return self.crossings > o.crossings;
+        }
+        self.off_middle_mm < o.off_middle_mm - 1e-9
+    }
+}
+
+/// The strip band's lower edge in a frame with the registration line at `u = u_reg`, and its
+/// score: every piece's bounding box runs from the registration line to its far wood and spans
+/// its wood and the band (a band missing a layer costs the strut bridging the gap).
+fn choose_band(
+    layers: &[MultiPolygon],
+    w: f64,
+    ext: [f64; 4],
+    u_reg: f64,
+    opts: &PartsOptions,
+) -> (f64, BandScore) {
+    let boxes: Vec<[f64; 4]> = layers
+        .iter()
+        .filter(|l| !l.is_empty())
+        .map(|l| wood_extent(std::slice::from_ref(l)))
+        .collect();
+    let spans: Vec<Vec<[f64; 2]>> = layers
         .iter()
         .map(|l| {
-            l.parts
-                .iter()
+            l.iter()
                 .map(|p| {
                     let b = p.bbox();
                     [b[1], b[3]]
@@ -803,11 +903,31 @@ fn choose_band(design: &DesignFile, w: f64, ext: [f64; 4]) -> f64 {
     let (lo, hi) = (ext[1], (ext[3] - w).max(ext[1]));
     let n = (((hi - lo) / (0.25 * w)).ceil() as usize).clamp(1, 400);
     let mid = 0.5 * (ext[1] + ext[3] - w);
-    let mut best = (0usize, f64::INFINITY, lo);
+    // The cut path adds half the kerf on each side; struts stay within the wood's bounding box.
+    let pad = opts.kerf_mm;
+    let fits = |du: f64, dv: f64| match opts.fit_mm {
+        None => true,
+        Some([fw, fh]) => (du <= fw && dv <= fh) || (dv <= fw && du <= fh),
+    };
+    let mut best: Option<(f64, BandScore)> = None;
     for k in 0..=n {
         let v0 = lo + (hi - lo) * k as f64 / n as f64;
+        let mut score = BandScore {
+            misfits: 0,
+            bbox_area_mm2: 0.0,
+            crossings: 0,
+            off_middle_mm: (v0 - mid).abs(),
+        };
+        for b in &boxes {
+            let du = b[2] - u_reg + pad;
+            let dv = b[3].max(v0 + w) - b[1].min(v0) + pad;
+            score.bbox_area_mm2 += du * dv;
+            if !fits(du, dv) {
+                score.misfits += 1;
+            }
+        }
         // A connected part's outline crosses every horizontal line within its v range.
-        let score: usize = [0.1, 0.5, 0.9]
+        score.crossings = [0.1, 0.5, 0.9]
             .iter()
             .map(|f| {
                 let y = v0 + f * w;
@@ -817,12 +937,19 @@ fn choose_band(design: &DesignFile, w: f64, ext: [f64; 4]) -> f64 {
                     .count()
             })
             .sum();
-        let off = (v0 - mid).abs();
-        if score > best.0 || (score == best.0 && off < best.1) {
-            best = (score, off, v0);
+        if best.as_ref().is_none_or(|b| score.better_than(&b.1)) {
+            best = Some((v0, score));
         }
     }
-    best.2
+    best.unwrap_or((
+        lo,
+        BandScore {
+            misfits: 0,
+            bbox_area_mm2: 0.0,
+            crossings: 0,
+            off_middle_mm: 0.0,
+        },
+    ))
 }
 
 /// A candidate strut: gap (mm), parts a < b, nearest points on a and on b.

@@ -66,11 +66,15 @@ fn make_writes_every_sheet_file_and_the_gcode_streams_clean() {
     }
     assert!(out.join("crate-layers.png").exists() && out.join("job.json").exists());
     // The README's second step: stream a sheet to the simulated laser.
-    let gcode = if sheets == 1 {
-        out.join("crate.gcode")
-    } else {
-        out.join("crate-sheet-1.gcode")
-    };
+    // Every sheet's G-code is named like its SVG, DXF and PNG, even when there is one sheet.
+    for i in 1..=sheets {
+        assert!(
+            out.join(format!("crate-sheet-{i:02}.gcode")).exists(),
+            "sheet {i} G-code"
+        );
+    }
+    assert!(!out.join("crate.gcode").exists() && !out.join("crate-sheet-1.gcode").exists());
+    let gcode = out.join("crate-sheet-01.gcode");
     let o = run(&[
         "send",
         gcode.to_str().unwrap(),

@@ -149,20 +149,34 @@ fn near_boundary(poly: &Polygon, p: [f64; 2]) -> bool {
     boundary_dist(p, poly) < 1e-3
 }
 
+/// The low-u edge of all wood in the strip frame (mm).
+fn leftmost_in_strip_frame(d: &DesignFile, strip: &parts::StripInfo) -> f64 {
+    d.layers
+        .iter()
+        .flat_map(|l| &l.parts)
+        .flat_map(|q| q.outer.iter())
+        .map(|&q| strip.to_strip_frame(q)[0])
+        .fold(f64::INFINITY, f64::min)
+}
+
 #[test]
-fn the_strip_is_at_the_same_place_on_every_layer_and_carries_the_label() {
+fn the_strip_is_at_the_same_place_on_every_layer_and_labels_sit_on_strip_or_glued_wood() {
     let d = three_boxes_design();
     let p = parts::build(d, &PartsOptions::default()).unwrap();
     let s = p.strip;
     assert_eq!(s.width_mm, 8.0);
-    let leftmost = d
-        .layers
-        .iter()
-        .flat_map(|l| &l.parts)
-        .map(|q| q.bbox()[0])
-        .fold(f64::INFINITY, f64::min);
-    assert!(s.u_reg_mm < leftmost - 3.0, "{s:?} vs wood from {leftmost}");
-    for piece in &p.pieces {
+    assert!(s.quarter_turns < 4);
+    let leftmost = leftmost_in_strip_frame(d, &s);
+    assert!(s.u_reg_mm < leftmost - 2.9, "{s:?} vs wood from {leftmost}");
+    let labels_only = parts::build(
+        d,
+        &PartsOptions {
+            glue_guide: false,
+            ..PartsOptions::default()
+        },
+    )
+    .unwrap();
+    for (piece, lab) in p.pieces.iter().zip(&labels_only.pieces) {
         // The strip's whole free end, registration edge included, is wood of the piece.
         for k in 0..=20 {
             for j in 1..8 {
@@ -171,30 +185,39 @@ fn the_strip_is_at_the_same_place_on_every_layer_and_carries_the_label() {
                     s.v0_mm + s.width_mm * j as f64 / 8.0,
                 ];
                 assert!(
-                    piece.outline.contains(q),
-                    "{}: strip point {q:?} outside",
+                    piece.outline.contains(s.to_layer_frame(q)),
+                    "{}: strip point {q:?} (strip frame) outside",
                     piece.id
                 );
             }
         }
-        // The registration edge is the piece's leftmost line.
-        let b = piece.outline.bbox();
-        assert!((b[0] - s.u_reg_mm).abs() < 1e-3, "{}: {b:?}", piece.id);
-        // Labels: on the strip's free end, never on the model's wood.
-        let pts: Vec<[f64; 2]> = piece
-            .engrave
+        // The registration edge is the piece's low-u line in the strip frame.
+        let umin = piece
+            .outline
+            .outer
             .iter()
-            .flat_map(|l| l.points.clone())
-            .filter(|q| q[0] < leftmost)
-            .collect();
+            .map(|&q| s.to_strip_frame(q)[0])
+            .fold(f64::INFINITY, f64::min);
+        assert!((umin - s.u_reg_mm).abs() < 1e-3, "{}: {umin}", piece.id);
+        // Labels: on the strip's run before the wood, or on wood glued to a neighbouring layer.
+        let pts: Vec<[f64; 2]> = lab.engrave.iter().flat_map(|l| l.points.clone()).collect();
         assert!(pts.len() > 10, "{}: no label strokes", piece.id);
+        let li = piece.layer;
         for q in &pts {
+            let sq = s.to_strip_frame(*q);
+            let on_strip = sq[0] > s.u_reg_mm
+                && sq[0] < leftmost
+                && sq[1] > s.v0_mm
+                && sq[1] < s.v0_mm + s.width_mm;
+            let on = |l: usize| {
+                d.layers
+                    .get(l)
+                    .is_some_and(|l| l.parts.iter().any(|w| w.contains(*q)))
+            };
+            let glued = on(li) && (on(li + 1) || (li > 0 && on(li - 1)));
             assert!(
-                q[0] > s.u_reg_mm
-                    && q[0] < leftmost
-                    && q[1] > s.v0_mm
-                    && q[1] < s.v0_mm + s.width_mm,
-                "{}: label point {q:?} off the strip {s:?}",
+                on_strip || glued,
+                "{}: label point {q:?} neither on the strip {s:?} nor on glued wood",
                 piece.id
             );
         }
@@ -202,21 +225,120 @@ fn the_strip_is_at_the_same_place_on_every_layer_and_carries_the_label() {
 }
 
 #[test]
+fn a_small_layer_far_from_the_registration_edge_carries_its_label_on_the_strip() {
+    let mut d = three_boxes_design().clone();
+    // A small square in the middle of the footprint on the top layer: every side's strip runs
+    // a long way to it.
+    let top = *wood_layers(&d).last().unwrap();
+    let mut c = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for b in d.layers.iter().flat_map(|l| &l.parts).map(Polygon::bbox) {
+        c = [
+            c[0].min(b[0]),
+            c[1].min(b[1]),
+            c[2].max(b[2]),
+            c[3].max(b[3]),
+        ];
+    }
+    let (cx, cy) = (0.5 * (c[0] + c[2]), 0.5 * (c[1] + c[3]));
+    d.layers[top].parts = vec![Polygon {
+        outer: vec![
+            [cx - 6.0, cy - 6.0],
+            [cx + 6.0, cy - 6.0],
+            [cx + 6.0, cy + 6.0],
+            [cx - 6.0, cy + 6.0],
+        ],
+        holes: vec![],
+    }];
+    let o = PartsOptions {
+        glue_guide: false,
+        ..PartsOptions::default()
+    };
+    let p = parts::build(&d, &o).unwrap();
+    let s = p.strip;
+    let piece = p.pieces.iter().find(|x| x.layer == top).unwrap();
+    let wood_u =
+        s.to_strip_frame([cx - 6.0, cy - 6.0])[0].min(s.to_strip_frame([cx + 6.0, cy + 6.0])[0]);
+    assert!(wood_u - s.u_reg_mm > 30.0, "{s:?}");
+    let pts: Vec<[f64; 2]> = piece
+        .engrave
+        .iter()
+        .flat_map(|l| l.points.iter().map(|&q| s.to_strip_frame(q)))
+        .collect();
+    assert!(pts.len() > 10, "no label strokes");
+    for q in pts {
+        assert!(
+            q[0] > s.u_reg_mm && q[0] < wood_u && q[1] > s.v0_mm && q[1] < s.v0_mm + s.width_mm,
+            "label point {q:?} off the strip {s:?}"
+        );
+    }
+}
+
+#[test]
+fn the_strip_side_is_chosen_so_every_piece_fits_the_sheet() {
+    let d = three_boxes_design();
+    let mut ext = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for b in d.layers.iter().flat_map(|l| &l.parts).map(Polygon::bbox) {
+        ext = [
+            ext[0].min(b[0]),
+            ext[1].min(b[1]),
+            ext[2].max(b[2]),
+            ext[3].max(b[3]),
+        ];
+    }
+    let (w, h) = (ext[2] - ext[0], ext[3] - ext[1]);
+    assert!(w > h + 10.0, "the boxes are wider than deep: {w} x {h}");
+    // A strip along the width (left or right) makes pieces w + 3 long: too long for this sheet;
+    // along the depth (front or back) they are w x (h + 3) and fit.
+    let fit = [w + 2.0, h + 4.0];
+    let p = parts::build(
+        d,
+        &PartsOptions {
+            fit_mm: Some(fit),
+            ..PartsOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(p.strip.quarter_turns % 2, 1, "{:?}", p.strip);
+    for piece in &p.pieces {
+        let b = piece.cut.bbox();
+        let (pw, ph) = (b[2] - b[0], b[3] - b[1]);
+        assert!(
+            (pw <= fit[0] && ph <= fit[1]) || (ph <= fit[0] && pw <= fit[1]),
+            "{}: {pw} x {ph} does not fit {fit:?}",
+            piece.id
+        );
+    }
+}
+
+#[test]
 fn glue_guides_lie_on_wood_and_only_below_another_layer() {
     let d = three_boxes_design();
     let p = parts::build(d, &PartsOptions::default()).unwrap();
-    let leftmost = d
-        .layers
-        .iter()
-        .flat_map(|l| &l.parts)
-        .map(|q| q.bbox()[0])
-        .fold(f64::INFINITY, f64::min);
+    let labels_only = parts::build(
+        d,
+        &PartsOptions {
+            glue_guide: false,
+            ..PartsOptions::default()
+        },
+    )
+    .unwrap();
     let n = d.layers.len();
-    for piece in &p.pieces {
+    for (piece, lab) in p.pieces.iter().zip(&labels_only.pieces) {
+        // The guide is what the glue-guide option adds to the labels.
         let guide: Vec<_> = piece
             .engrave
             .iter()
-            .filter(|l| l.points.iter().all(|q| q[0] >= leftmost - 1e-9))
+            .filter(|l| !lab.engrave.contains(l))
             .collect();
         let wood = &d.layers[piece.layer].parts;
         for l in &guide {
@@ -415,12 +537,13 @@ fn kerf_grows_outlines_and_shrinks_holes_by_half_the_kerf() {
 #[test]
 fn a_layer_the_band_misses_gets_a_strut_from_the_strip() {
     let mut d = three_boxes_design().clone();
-    // Move every part of the top layer far above the band.
+    // Move every part of the top layer far away diagonally: no band on any side meets all layers.
     let top = *wood_layers(&d).last().unwrap();
     for part in &mut d.layers[top].parts {
-        *part = part.transformed(0.0, [0.0, 400.0]);
+        *part = part.transformed(0.0, [400.0, 400.0]);
     }
     let p = parts::build(&d, &PartsOptions::default()).unwrap();
+    let st = p.strip;
     let s = p
         .struts
         .iter()
@@ -428,21 +551,31 @@ fn a_layer_the_band_misses_gets_a_strut_from_the_strip() {
         .expect("a strip strut");
     assert_eq!(s.layer, top);
     let piece = p.pieces.iter().find(|x| x.layer == top).unwrap();
-    assert!(s.ends_mm[1][1] >= 400.0 - 1e-9, "{s:?}");
-    let band_top = p.strip.v0_mm + p.strip.width_mm;
-    assert!((s.ends_mm[0][1] - band_top).abs() < 1e-9, "{s:?}");
+    // In the strip frame the strut leaves the band's edge and reaches the nearest wood.
+    let a = st.to_strip_frame(s.ends_mm[0]);
+    let (lo, hi) = (st.v0_mm, st.v0_mm + st.width_mm);
     assert!(
-        (s.length_mm()
-            - (400.0
-                + d.layers[top]
-                    .parts
-                    .iter()
-                    .map(|q| q.bbox()[1] - 400.0)
-                    .fold(f64::INFINITY, f64::min)
-                - band_top))
-            .abs()
-            < 1e-6,
-        "{s:?}"
+        (a[1] - hi).abs() < 1e-6 || (a[1] - lo).abs() < 1e-6,
+        "{s:?} starts off the band {st:?}"
+    );
+    let vs: Vec<f64> = d.layers[top]
+        .parts
+        .iter()
+        .flat_map(|q| q.outer.iter())
+        .map(|&q| st.to_strip_frame(q)[1])
+        .collect();
+    let gap = vs
+        .iter()
+        .map(|&v| if v > hi { v - hi } else { lo - v })
+        .fold(f64::INFINITY, f64::min);
+    assert!(gap > 10.0, "band {st:?} meets the moved layer");
+    assert!((s.length_mm() - gap).abs() < 1e-6, "{s:?} vs gap {gap}");
+    assert!(
+        d.layers[top]
+            .parts
+            .iter()
+            .any(|q| boundary_dist(s.ends_mm[1], q) < 1e-6),
+        "{s:?} ends off the wood"
     );
     // Still one piece, and the strip is where it is on every other layer.
     assert_eq!(
@@ -450,11 +583,11 @@ fn a_layer_the_band_misses_gets_a_strut_from_the_strip() {
         1,
         "top layer still one piece"
     );
-    let q = [
-        p.strip.u_reg_mm + 1.0,
-        p.strip.v0_mm + 0.5 * p.strip.width_mm,
-    ];
+    let q = st.to_layer_frame([st.u_reg_mm + 1.0, st.v0_mm + 0.5 * st.width_mm]);
     assert!(piece.outline.contains(q));
+    for other in p.pieces.iter().filter(|x| x.layer != top) {
+        assert!(other.outline.contains(q), "{}", other.id);
+    }
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Benchmark of `make` on Spot and Blub scaled to 3,700 cm3 on 600 x 400 mm plywood sheets: design,
 //! then layout with and without part-in-part (Spot for the generic 400 x 400 diode laser, so the
-//! sheet is clipped to 400 x 400; Blub, whose layers are 390 mm long, for the 600 x 600 Sculpfun
-//! S30 Ultra class); pieces, sheets used against the lower bound, utilisation per sheet
+//! sheet is clipped to 400 x 400, and for the 600 x 600 Sculpfun S30 Ultra class, which takes the
+//! whole sheet; Blub, whose layers are 390 mm long, for the Sculpfun only); pieces, sheets used against the lower bound, utilisation per sheet
 //! (min/mean/max), nesting time and the wall time of the whole `make`.
 //!
 //! Run: `cargo run --release --example make_bench` (nesting budget 20 s a layout, as `make`'s default).
@@ -20,6 +20,7 @@ use buoyant::timings::Timings;
 fn main() {
     for (name, up, waterline, machine) in [
         ("spot", [1.0, 0.0, 0.0], 0.40, "generic-grbl-diode"),
+        ("spot", [1.0, 0.0, 0.0], 0.40, "sculpfun-s30-ultra"),
         ("blub", [0.0, 0.0, 1.0], 0.35, "sculpfun-s30-ultra"),
     ] {
         let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"));

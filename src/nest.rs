@@ -5,9 +5,9 @@
 //! left, with parts taken largest first, followed by a seeded improvement loop that reorders parts
 //! and keeps a reordering only when it uses fewer sheets (or packs the same sheets tighter).
 //!
-//! Part-in-part: every hole of a placed part becomes a container of its own (in sheet coordinates),
-//! tried before bare sheet space, so the hollowed centres of layers are filled; a part placed in a
-//! hole offers its own holes in turn (nest depth + 1).
+//! Part-in-part: every hole of a placed part becomes a container of its own (in sheet coordinates);
+//! the holes of every sheet are tried before the open area of any sheet, so the hollowed centres
+//! of layers are filled; a part placed in a hole offers its own holes in turn (nest depth + 1).
 //!
 //! Guarantees of the returned [`SheetLayouts`] (checked by the tests with an independent polygon
 //! check): every placed outline lies inside the sheet minus its margin; any two outlines are at least
@@ -361,6 +361,15 @@ struct Bin {
     inscribed_mm: f64,
 }
 
+/// Which bins of a sheet a placement tries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Where {
+    /// The cut-outs of placed parts.
+    Holes,
+    /// The sheet's open area.
+    Open,
+}
+
 struct SheetState {
     /// bins[0] is the sheet itself; the rest are holes, in creation order.
     bins: Vec<Bin>,
@@ -612,17 +621,23 @@ impl<'a> Nester<'a> {
             } else {
                 0
             };
+            // Cut-outs of every sheet first (otherwise waste), then open sheet area.
             let mut placed = false;
-            for k in 0..n {
-                let s = (first + k) % n;
-                if self.place_on_sheet(&mut sheets[s], part) {
-                    placed = true;
-                    break;
+            'search: for where_ in [Where::Holes, Where::Open] {
+                if where_ == Where::Holes && !self.opts.part_in_part {
+                    continue;
+                }
+                for k in 0..n {
+                    let s = (first + k) % n;
+                    if self.place_on_sheet(&mut sheets[s], part, where_) {
+                        placed = true;
+                        break 'search;
+                    }
                 }
             }
             if !placed {
                 let mut sheet = self.new_sheet()?;
-                if !self.place_on_sheet(&mut sheet, part) {
+                if !self.place_on_sheet(&mut sheet, part, Where::Open) {
                     let p = &self.parts[part];
                     let b = p.polygon.bbox();
                     let u = self.usable;
@@ -645,11 +660,11 @@ impl<'a> Nester<'a> {
         Ok(sheets)
     }
 
-    /// Tries the sheet's holes (smallest first) and then its open area; places the part on success.
-    fn place_on_sheet(&self, sheet: &mut SheetState, part: usize) -> bool {
+    /// Tries the sheet's holes (smallest first) or its open area; places the part on success.
+    fn place_on_sheet(&self, sheet: &mut SheetState, part: usize, where_: Where) -> bool {
         let prep = &self.prepared[part];
         let mut bin_order: Vec<usize> = Vec::new();
-        if self.opts.part_in_part {
+        if where_ == Where::Holes {
             let mut holes: Vec<usize> = (1..sheet.bins.len()).collect();
             holes.sort_by(|&a, &b| {
                 sheet.bins[a]
@@ -658,8 +673,9 @@ impl<'a> Nester<'a> {
                     .then(a.cmp(&b))
             });
             bin_order.extend(holes);
+        } else {
+            bin_order.push(0);
         }
-        bin_order.push(0);
         for b in bin_order {
             let bin = &sheet.bins[b];
             // The engine's inscribed circles are approximations: a 2% tolerance keeps the

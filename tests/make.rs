@@ -97,6 +97,61 @@ fn make_writes_every_sheet_file_and_the_gcode_streams_clean() {
 }
 
 #[test]
+fn make_puts_small_layers_into_the_cut_outs_of_hollowed_ones() {
+    // A wide flat tray with a small tower on it: the tray's layers are hollowed to float high,
+    // the tower's layers are small pieces that fit inside those cut-outs.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("tray.stl");
+    cuboid([0.0; 3], [200.0, 150.0, 12.0])
+        .join(cuboid([85.0, 60.0, 12.0], [115.0, 90.0, 36.0]))
+        .into_mesh()
+        .unwrap()
+        .write_stl(&p)
+        .unwrap();
+    let out = dir.path().join("job");
+    let o = run(&[
+        "make",
+        p.to_str().unwrap(),
+        "--waterline",
+        "5",
+        "--wall",
+        "5",
+        "--overlap",
+        "3",
+        "--pixel",
+        "2",
+        "--machine",
+        "generic-grbl-diode",
+        "--time-budget",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        o.status.success(),
+        "make failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        summary["parts_in_holes"].as_u64().unwrap() >= 1,
+        "no part in a cut-out: {summary}"
+    );
+    // The written job agrees: some part is cut inside another (nest depth 1 or more).
+    let job: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("job.json")).unwrap()).unwrap();
+    let nested = job["sheets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|s| s["parts"].as_array().unwrap())
+        .filter(|p| p["nest_depth"].as_u64().unwrap() >= 1)
+        .count();
+    assert_eq!(nested as u64, summary["parts_in_holes"].as_u64().unwrap());
+}
+
+#[test]
 fn make_errors_name_the_problem() {
     let dir = tempfile::tempdir().unwrap();
     let b = write_box(dir.path(), "crate.stl", [120.0, 80.0, 30.0]);

@@ -19,6 +19,21 @@ use crate::png_out::{OverviewLayer, write_overview_png};
 use crate::profiles::Catalog;
 use crate::{Error, Result};
 
+/// The long free strip end tried by the layout search (mm): room for a label on every strip.
+pub const STRIP_FREE_LONG_MM: f64 = 60.0;
+
+/// The nesting parts of `pieces`: their kerf-offset cut paths, grouped by layer.
+fn nest_parts_of(pieces: &[parts::Piece]) -> Vec<NestPart> {
+    pieces
+        .iter()
+        .map(|p| NestPart {
+            id: p.id.clone(),
+            group: p.layer,
+            polygon: p.cut.clone(),
+        })
+        .collect()
+}
+
 /// Layout choices.
 #[derive(Debug, Clone)]
 pub struct LayoutOptions {
@@ -107,16 +122,6 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
         fit_mm: Some([usable[2] - usable[0], usable[3] - usable[1]]),
         ..opts.parts.clone()
     };
-    let pieces = parts::build(design, &popts)?.pieces;
-    stage("nesting");
-    let nest_parts: Vec<NestPart> = pieces
-        .iter()
-        .map(|p| NestPart {
-            id: p.id.clone(),
-            group: p.layer,
-            polygon: p.cut.clone(),
-        })
-        .collect();
     // Cut paths already carry half the kerf; keep the profile's margin between neighbouring cuts.
     no.spacing_mm = kerf + sheet.sheet.margin_mm;
     no.rotation = opts.rotation;
@@ -124,6 +129,44 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
     no.order = opts.order;
     no.seed = opts.seed;
     no.time_budget = opts.time_budget;
+    // Sheet counts react to piece shapes in ways no bounding-box measure predicts, so unless the
+    // user fixed the strip, every side with a short and a long free strip end is packed once
+    // greedily and the best is kept (a fixed list: the result does not depend on timing).
+    let mut pieces = parts::build(design, &popts)?.pieces;
+    if popts.strip_side.is_none() && popts.strip_free_mm.is_none() {
+        let mut quick = no.clone();
+        quick.improve_iterations = 0;
+        let mut best: Option<((usize, f64), Vec<parts::Piece>)> = None;
+        for side in 0..4u32 {
+            for free in [None, Some(STRIP_FREE_LONG_MM)] {
+                let trial = PartsOptions {
+                    strip_side: Some(side),
+                    strip_free_mm: free,
+                    ..popts.clone()
+                };
+                // A side where some piece cannot be built or fit is simply not a candidate.
+                let Ok(p) = parts::build(design, &trial) else {
+                    continue;
+                };
+                let Ok(l) = nest::nest(&nest_parts_of(&p.pieces), &quick) else {
+                    continue;
+                };
+                let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
+                let s = (l.report.sheets_used, -sq);
+                if best
+                    .as_ref()
+                    .is_none_or(|b| s.0 < b.0.0 || (s.0 == b.0.0 && s.1 < b.0.1 - 1e-12))
+                {
+                    best = Some((s, p.pieces));
+                }
+            }
+        }
+        if let Some((_, p)) = best {
+            pieces = p;
+        }
+    }
+    stage("nesting");
+    let nest_parts = nest_parts_of(&pieces);
     let layouts = nest::nest(&nest_parts, &no)?;
     stage("job");
     let job_parts: Vec<_> = pieces.iter().map(|p| p.to_job_part()).collect();

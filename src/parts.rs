@@ -112,6 +112,12 @@ pub struct PartsOptions {
     /// The largest piece the sheet takes, `[width, height]` (mm, e.g. the usable sheet): the
     /// strip's side and band are chosen so every piece fits when some choice allows it.
     pub fit_mm: Option<[f64; 2]>,
+    /// Forces the registration edge's side: quarter turns (0..=3) from the layer frame to the
+    /// strip frame (0: low x, 1: high y, 2: high x, 3: low y); `None` chooses.
+    pub strip_side: Option<u32>,
+    /// Length of the strip's free end beyond all wood (mm); at least (and by default) the clearance
+    /// max(3, strut width / 2 + 1).
+    pub strip_free_mm: Option<f64>,
 }
 
 impl Default for PartsOptions {
@@ -125,6 +131,8 @@ impl Default for PartsOptions {
             label_height_mm: 5.0,
             glue_guide: true,
             fit_mm: None,
+            strip_side: None,
+            strip_free_mm: None,
         }
     }
 }
@@ -567,13 +575,16 @@ pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
     // not touch wood); a layer whose own wood starts farther in carries its label there.
     let margin = (0.15 * w).min(1.0);
     let clearance = (3.0f64).max(0.5 * sw + 1.0);
-    let free_length_mm = clearance;
+    let free_length_mm = opts.strip_free_mm.map_or(clearance, |f| f.max(clearance));
     // The side of the registration edge and the band: the frame (a quarter turn of the layer
     // frame) and band with the smallest pieces, preferring those where every piece fits the sheet.
     // (quarter turns, band v0, its score, the turned layers, their wood extent)
     type Frame = (u32, f64, BandScore, Vec<MultiPolygon>, [f64; 4]);
     let mut best: Option<Frame> = None;
     for turns in 0..4u32 {
+        if opts.strip_side.is_some_and(|t| t % 4 != turns) {
+            continue;
+        }
         let turned: Vec<MultiPolygon> = layers
             .iter()
             .map(|l| {

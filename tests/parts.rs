@@ -309,6 +309,19 @@ fn the_strip_side_is_chosen_so_every_piece_fits_the_sheet() {
     )
     .unwrap();
     assert_eq!(p.strip.quarter_turns % 2, 1, "{:?}", p.strip);
+    // A forced side and free end are kept (the layout search in `make` uses them).
+    let forced = parts::build(
+        d,
+        &PartsOptions {
+            strip_side: Some(2),
+            strip_free_mm: Some(60.0),
+            ..PartsOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(forced.strip.quarter_turns, 2);
+    assert_eq!(forced.strip.free_length_mm, 60.0);
+    assert!(leftmost_in_strip_frame(d, &forced.strip) - forced.strip.u_reg_mm >= 60.0 - 1e-9);
     for piece in &p.pieces {
         let b = piece.cut.bbox();
         let (pw, ph) = (b[2] - b[0], b[3] - b[1]);

@@ -315,6 +315,14 @@ struct LayoutArgs {
     /// Width of the alignment strip (mm).
     #[arg(long, default_value_t = 8.0)]
     strip_width: f64,
+    /// Side of the strips' registration edge: auto (pack every side with a short and a long free
+    /// end once and keep the fewest sheets; slow on big models) or 0-3 (quarter turns
+    /// counter-clockwise from the layers' low-u side; fast).
+    #[arg(long, default_value = "auto")]
+    strip_side: String,
+    /// Length of the strip's free end beyond the registration edge (mm); default: a short clearance.
+    #[arg(long)]
+    strip_free: Option<f64>,
     /// Height of the engraved labels (mm).
     #[arg(long, default_value_t = 5.0)]
     label_height: f64,
@@ -372,6 +380,19 @@ impl LayoutArgs {
             strip_width_mm: self.strip_width,
             label_height_mm: self.label_height,
             glue_guide: !self.no_glue_guide,
+            strip_side: match self.strip_side.as_str() {
+                "auto" => None,
+                n => match n.parse::<u32>() {
+                    Ok(t) if t < 4 => Some(t),
+                    _ => anyhow::bail!("--strip-side '{n}': use auto or 0, 1, 2, 3"),
+                },
+            },
+            strip_free_mm: match self.strip_free {
+                Some(f) if !(f >= 0.0 && f.is_finite()) => {
+                    anyhow::bail!("--strip-free {f} must be a length in mm >= 0")
+                }
+                f => f,
+            },
             ..Default::default()
         };
         Ok(buoyant::make::LayoutOptions {

@@ -4,6 +4,7 @@
 //! (sheets) -> [`crate::job::Job`] -> SVG / DXF / PNG per sheet, an overview PNG, G-code per sheet
 //! ([`crate::gcode`]), `job.json` and `summary.json`, all written atomically into the design folder.
 
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -136,29 +137,32 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
     if popts.strip_side.is_none() && popts.strip_free_mm.is_none() {
         let mut quick = no.clone();
         quick.improve_iterations = 0;
-        let mut best: Option<((usize, f64), Vec<parts::Piece>)> = None;
-        for side in 0..4u32 {
-            for free in [None, Some(STRIP_FREE_LONG_MM)] {
+        let tries: Vec<(u32, Option<f64>)> = (0..4u32)
+            .flat_map(|side| [(side, None), (side, Some(STRIP_FREE_LONG_MM))])
+            .collect();
+        // The tries are independent: packed in parallel, compared in their fixed order.
+        let scored: Vec<Option<((usize, f64), Vec<parts::Piece>)>> = tries
+            .par_iter()
+            .map(|&(side, free)| {
                 let trial = PartsOptions {
                     strip_side: Some(side),
                     strip_free_mm: free,
                     ..popts.clone()
                 };
                 // A side where some piece cannot be built or fit is simply not a candidate.
-                let Ok(p) = parts::build(design, &trial) else {
-                    continue;
-                };
-                let Ok(l) = nest::nest(&nest_parts_of(&p.pieces), &quick) else {
-                    continue;
-                };
+                let p = parts::build(design, &trial).ok()?;
+                let l = nest::nest(&nest_parts_of(&p.pieces), &quick).ok()?;
                 let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
-                let s = (l.report.sheets_used, -sq);
-                if best
-                    .as_ref()
-                    .is_none_or(|b| s.0 < b.0.0 || (s.0 == b.0.0 && s.1 < b.0.1 - 1e-12))
-                {
-                    best = Some((s, p.pieces));
-                }
+                Some(((l.report.sheets_used, -sq), p.pieces))
+            })
+            .collect();
+        let mut best: Option<((usize, f64), Vec<parts::Piece>)> = None;
+        for (s, p) in scored.into_iter().flatten() {
+            if best
+                .as_ref()
+                .is_none_or(|b| s.0 < b.0.0 || (s.0 == b.0.0 && s.1 < b.0.1 - 1e-12))
+            {
+                best = Some((s, p));
             }
         }
         if let Some((_, p)) = best {

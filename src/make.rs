@@ -89,6 +89,9 @@ pub struct JobSummary {
     pub files: Vec<String>,
 }
 
+/// A strip try's score (sheets, minus the sum of squared utilisations) and its pieces.
+type Scored = ((usize, f64), Vec<parts::Piece>);
+
 /// Lay out the design in `dir` (its design.json) and write every output there.
 pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<JobSummary> {
     let bar = if opts.progress {
@@ -141,7 +144,7 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
             .flat_map(|side| [(side, None), (side, Some(STRIP_FREE_LONG_MM))])
             .collect();
         // The tries are independent: packed in parallel, compared in their fixed order.
-        let scored: Vec<Option<((usize, f64), Vec<parts::Piece>)>> = tries
+        let scored: Vec<Option<Scored>> = tries
             .par_iter()
             .map(|&(side, free)| {
                 let trial = PartsOptions {
@@ -156,7 +159,7 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
                 Some(((l.report.sheets_used, -sq), p.pieces))
             })
             .collect();
-        let mut best: Option<((usize, f64), Vec<parts::Piece>)> = None;
+        let mut best: Option<Scored> = None;
         for (s, p) in scored.into_iter().flatten() {
             if best
                 .as_ref()

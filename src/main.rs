@@ -28,6 +28,8 @@ struct Cli {
     command: Command,
 }
 
+// One command is parsed once per process: boxing the big variants would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// How a model floats in a pose: displacement (cavities included), centre of buoyancy,

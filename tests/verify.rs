@@ -174,8 +174,8 @@ fn interleaved_sheets_spread_density_errors_over_the_stack() {
     let mut report = Vec::new();
     for order in ["sequential", "interleave"] {
         let out = dir.path().join(order);
-        // The small K40 bed makes a few sheets; no part-in-part and no search time keep which
-        // layers share a sheet down to the order alone.
+        // The small K40 bed makes a few sheets; no part-in-part, a fixed strip side and no search
+        // time keep which layers share a sheet down to the order alone.
         let o = run(&[
             "make",
             stl.to_str().unwrap(),
@@ -190,6 +190,10 @@ fn interleaved_sheets_spread_density_errors_over_the_stack() {
             "--machine",
             "k40-grbl",
             "--no-part-in-part",
+            "--strip-side",
+            "0",
+            "--scale",
+            "1.25",
             "--time-budget",
             "0",
             "--order",

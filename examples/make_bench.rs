@@ -6,15 +6,14 @@
 //!
 //! Run: `cargo run --release --example make_bench` (nesting budget 20 s a layout, as `make`'s default).
 
-use std::path::Path;
+mod common;
+
 use std::time::{Duration, Instant};
 
-use buoyant::analyze::AnalyzeOptions;
-use buoyant::design::{DesignOptions, design};
+use buoyant::design::design;
+use buoyant::load::LoadKind;
 use buoyant::make::{LayoutOptions, layout};
-use buoyant::mesh::{Units, load};
 use buoyant::nest::{NestOrder, RotationMode};
-use buoyant::pose::{Orientation, PoseSpec, Waterline};
 use buoyant::timings::Timings;
 
 fn main() {
@@ -23,32 +22,16 @@ fn main() {
         ("spot", [1.0, 0.0, 0.0], 0.40, "sculpfun-s30-ultra"),
         ("blub", [0.0, 0.0, 1.0], 0.35, "sculpfun-s30-ultra"),
     ] {
-        let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/{name}.stl"));
-        let v = load(&mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;
+        let mesh = common::mesh(name);
         let dir = tempfile::tempdir().unwrap();
-        let opts = DesignOptions {
-            model: AnalyzeOptions {
-                units: Units::Mm,
-                pose: PoseSpec {
-                    orientation: Orientation::Up(up),
-                    scale: Some((3_700_000.0 / v).cbrt()),
-                    height_mm: None,
-                },
-                waterline: Some(Waterline::Fraction(waterline)),
-                fluid_density_g_cm3: 1.0,
-                density_g_cm3: None,
-            },
-            material: "plywood-3mm".into(),
-            thickness_mm: None,
-            slice_dir: [0.0, 0.0, 1.0],
-            wall_mm: 6.0,
-            overlap_mm: 4.0,
-            pixel_mm: 2.0,
-            load: buoyant::load::LoadKind::None,
-            bolt: "M8x40".into(),
-            cast: "cement".into(),
-            out: dir.path().to_path_buf(),
-        };
+        let opts = common::design_options(
+            &mesh,
+            3_700_000.0,
+            up,
+            waterline,
+            LoadKind::None,
+            dir.path(),
+        );
         let t0 = Instant::now();
         let d = design(&mesh, &opts, &mut Timings::start()).unwrap();
         let t_design = t0.elapsed().as_secs_f64();

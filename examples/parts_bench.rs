@@ -22,29 +22,18 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|| format!("{}/tests/data/teapot_solid.stl", env!("CARGO_MANIFEST_DIR")));
     let height_mm: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(150.0);
     let dir = tempfile::tempdir()?;
-    let opts = DesignOptions {
-        model: AnalyzeOptions {
-            units: Default::default(),
-            pose: PoseSpec {
-                orientation: Orientation::Up([0.0, 0.0, 1.0]),
-                scale: None,
-                height_mm: Some(height_mm),
-            },
-            waterline: Some(Waterline::Fraction(0.4)),
-            fluid_density_g_cm3: 1.0,
-            density_g_cm3: None,
+    let model = AnalyzeOptions {
+        units: Default::default(),
+        pose: PoseSpec {
+            orientation: Orientation::Up([0.0, 0.0, 1.0]),
+            scale: None,
+            height_mm: Some(height_mm),
         },
-        material: "plywood-3mm".into(),
-        thickness_mm: None,
-        slice_dir: [0.0, 0.0, 1.0],
-        wall_mm: 6.0,
-        overlap_mm: 4.0,
-        pixel_mm: 2.0,
-        load: buoyant::load::LoadKind::None,
-        bolt: "M8x40".into(),
-        cast: "cement".into(),
-        out: dir.path().to_path_buf(),
+        waterline: Some(Waterline::Fraction(0.4)),
+        fluid_density_g_cm3: 1.0,
+        density_g_cm3: None,
     };
+    let opts = DesignOptions::new(model, dir.path());
     let t0 = Instant::now();
     let d = design(std::path::Path::new(&mesh), &opts, &mut Timings::start())?;
     println!(

@@ -433,10 +433,12 @@ fn place(
             Ok(s) => s,
             Err(_) => return Err(Error::Invalid("bolt placement LP was interrupted".into())),
         },
-        Err(microlp::Error::Infeasible) => return Ok(Err(explain_infeasible(ctx, &build)?)),
+        Err(microlp::Error::Infeasible) => {
+            return Ok(Err(explain_infeasible(ctx, fixed.mass_g, &build)?));
+        }
         Err(e) => {
             // A numerical failure next to infeasibility: the mass bound tells which it was.
-            return match explain_infeasible(ctx, &build)? {
+            return match explain_infeasible(ctx, fixed.mass_g, &build)? {
                 why @ Infeasible::TooLight { .. } => Ok(Err(why)),
                 _ => Err(Error::Invalid(format!(
                     "{}: bolt placement LP failed ({e}); try another --pixel or --bolt",
@@ -512,9 +514,11 @@ fn round_keeping_eq11(values: &[f64], cands: &[Candidate], k: usize) -> (Vec<usi
     (chosen, spare)
 }
 
-/// Why stage 1 has no solution: too light even fully loaded, or the C_G cannot be centred.
+/// Why stage 1 has no solution: too light even fully loaded, or the C_G cannot be centred;
+/// `fixed_g` is the shell's mass (the solid less every pixel).
 fn explain_infeasible(
     ctx: &DesignContext,
+    fixed_g: f64,
     build: &dyn Fn(bool, bool) -> (Problem, Vec<microlp::Variable>),
 ) -> Result<Infeasible> {
     let (heaviest, _) = build(false, true);
@@ -523,12 +527,8 @@ fn explain_infeasible(
         .map_err(|e| Error::Invalid(format!("bolt mass bound LP failed: {e}")))?
         .into_solution()
         .map_err(|_| Error::Invalid("bolt mass bound LP was interrupted".into()))?;
-    // The objective is the fill mass in units of the target.
-    let mut fixed = ctx.solid.mass_g;
-    for px in ctx.grid.pixels() {
-        fixed -= px.mass_g;
-    }
-    let heaviest_g = fixed + s.objective() * ctx.target.mass_g;
+    // The objective is the fill mass in units of the target, on top of the fixed shell.
+    let heaviest_g = fixed_g + s.objective() * ctx.target.mass_g;
     Ok(if heaviest_g < ctx.target.mass_g {
         Infeasible::TooLight {
             heaviest_g,

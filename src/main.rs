@@ -323,7 +323,7 @@ struct LayoutArgs {
     #[arg(long, default_value = "auto")]
     strip_side: String,
     /// Length of the strip's free end beyond the registration edge (mm); default: a short clearance.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     strip_free: Option<f64>,
     /// Height of the engraved labels (mm).
     #[arg(long, default_value_t = 5.0)]

@@ -136,7 +136,7 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
     // Sheet counts react to piece shapes in ways no bounding-box measure predicts, so unless the
     // user fixed the strip, every side with a short and a long free strip end is packed once
     // greedily and the best is kept (a fixed list: the result does not depend on timing).
-    let mut pieces = parts::build(design, &popts)?.pieces;
+    let mut searched = None;
     if popts.strip_side.is_none() && popts.strip_free_mm.is_none() {
         let mut quick = no.clone();
         quick.improve_iterations = 0;
@@ -168,10 +168,14 @@ pub fn layout(dir: &Path, design: &DesignFile, opts: &LayoutOptions) -> Result<J
                 best = Some((s, p));
             }
         }
-        if let Some((_, p)) = best {
-            pieces = p;
-        }
+        searched = best.map(|(_, p)| p);
     }
+    // Without a search, or when no try worked, the strip of `popts` itself (its errors name the
+    // piece that does not fit).
+    let pieces = match searched {
+        Some(p) => p,
+        None => parts::build(design, &popts)?.pieces,
+    };
     stage("nesting");
     let nest_parts = nest_parts_of(&pieces);
     let layouts = nest::nest(&nest_parts, &no)?;

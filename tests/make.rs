@@ -194,4 +194,11 @@ fn make_errors_name_the_problem() {
     let o = run(&["layout", dir.path().to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("buoyant design"));
+    // Bad strip flags are refused before anything is read.
+    for (flag, value) in [("--strip-side", "5"), ("--strip-free", "-3")] {
+        let o = run(&["layout", dir.path().to_str().unwrap(), flag, value]);
+        assert_eq!(o.status.code(), Some(1));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(flag) && !e.contains("buoyant design"), "{e}");
+    }
 }

@@ -7,10 +7,10 @@
 use std::path::Path;
 use std::time::Instant;
 
-use buoyant::hydrostatics::hydrostatics;
+use buoyant::mesh::pose::{PoseSpec, pose};
+use buoyant::mesh::shapes::torus;
 use buoyant::mesh::{Units, load};
-use buoyant::pose::{PoseSpec, pose};
-use buoyant::shapes::torus;
+use buoyant::physics::hydrostatics::hydrostatics;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -59,7 +59,7 @@ fn measure(file: &Path) {
     let t_pose = t.elapsed();
     let hs = hydrostatics(posed.mesh(), posed.height_mm() * 0.5);
     let t_all = t.elapsed();
-    let peak = buoyant::timings::peak_rss_kib().unwrap_or(0) as f64 / 1024.0;
+    let peak = buoyant::util::timings::peak_rss_kib().unwrap_or(0) as f64 / 1024.0;
     println!(
         "{} triangles: load+weld+validate {:.0} ms, pose {:.0} ms, hydrostatics {:.0} ms, total {:.0} ms, \
          peak memory {:.0} MiB (V = {:.4e} mm3, waterplane {:.4e} mm2)",

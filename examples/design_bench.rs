@@ -9,8 +9,8 @@ mod common;
 use std::time::Instant;
 
 use buoyant::design::design;
-use buoyant::load::LoadKind;
-use buoyant::timings::Timings;
+use buoyant::design::load::LoadKind;
+use buoyant::util::timings::Timings;
 
 fn main() {
     for (name, up, waterline, load, bolt) in [

@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use buoyant::lp::{FillProblem, FillVar, PointMass, Target, mass_properties, solve};
+use buoyant::physics::lp::{FillProblem, FillVar, PointMass, Target, mass_properties, solve};
 
 fn main() {
     let n: usize = std::env::args()

@@ -11,10 +11,11 @@ mod common;
 use std::time::{Duration, Instant};
 
 use buoyant::design::design;
-use buoyant::load::LoadKind;
-use buoyant::make::{LayoutOptions, layout};
-use buoyant::nest::{NestOrder, RotationMode};
-use buoyant::timings::Timings;
+use buoyant::design::load::LoadKind;
+use buoyant::layout::LayoutOptions;
+use buoyant::layout::nest::{NestOrder, RotationMode};
+use buoyant::make::{MakeOptions, write_job};
+use buoyant::util::timings::Timings;
 
 fn main() {
     for (name, up, waterline, machine) in [
@@ -36,19 +37,21 @@ fn main() {
         let d = design(&mesh, &opts, &mut Timings::start()).unwrap();
         let t_design = t0.elapsed().as_secs_f64();
         for part_in_part in [true, false] {
-            let lo = LayoutOptions {
+            let lo = MakeOptions {
                 machine: machine.into(),
-                parts: Default::default(),
-                rotation: RotationMode::Quarter,
-                part_in_part,
-                order: NestOrder::Sequential,
-                seed: 1,
-                time_budget: Duration::from_secs(20),
+                layout: LayoutOptions {
+                    parts: Default::default(),
+                    rotation: RotationMode::Quarter,
+                    part_in_part,
+                    order: NestOrder::Sequential,
+                    seed: 1,
+                    time_budget: Duration::from_secs(20),
+                },
                 png_px_per_mm: 2.0,
                 progress: false,
             };
             let t1 = Instant::now();
-            let s = layout(dir.path(), &d, &lo).unwrap();
+            let s = write_job(dir.path(), &d, &lo).unwrap();
             let t_layout = t1.elapsed().as_secs_f64();
             let util: Vec<String> = s
                 .utilisation

@@ -6,8 +6,9 @@
 
 use std::time::{Duration, Instant};
 
-use buoyant::job::Job;
-use buoyant::nest::{NestOptions, NestOrder, cut_job_part, demo_parts, job_sheets, nest};
+use buoyant::layout::job::Job;
+use buoyant::layout::job::cut_job_part;
+use buoyant::layout::nest::{NestOptions, NestOrder, demo_parts, job_sheets, nest};
 use buoyant::profiles::SheetSize;
 
 fn main() -> anyhow::Result<()> {
@@ -74,7 +75,7 @@ fn main() -> anyhow::Result<()> {
             material: "plywood-3mm".into(),
             sheets: job_sheets(&layouts, &jp)?,
         };
-        for path in buoyant::svg_out::write_sheet_outputs(std::path::Path::new(&dir), &job, 2.0)? {
+        for path in buoyant::output::write_sheet_outputs(std::path::Path::new(&dir), &job, 2.0)? {
             println!("wrote {}", path.display());
         }
     }

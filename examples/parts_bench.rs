@@ -7,11 +7,11 @@
 
 use std::time::Instant;
 
-use buoyant::analyze::AnalyzeOptions;
 use buoyant::design::{DesignOptions, design};
-use buoyant::parts::{self, PartsOptions, StrutMode};
-use buoyant::pose::{Orientation, PoseSpec, Waterline};
-use buoyant::timings::Timings;
+use buoyant::layout::parts::{self, PartsOptions, StrutMode};
+use buoyant::mesh::pose::{Orientation, PoseSpec, Waterline};
+use buoyant::physics::analyze::AnalyzeOptions;
+use buoyant::util::timings::Timings;
 
 const RUNS: usize = 5;
 
@@ -80,7 +80,7 @@ fn main() -> anyhow::Result<()> {
 
 /// All pieces on one big sheet, in rows, drawn by the PNG writer.
 fn preview(p: &parts::Parts, path: &std::path::Path) -> anyhow::Result<()> {
-    use buoyant::job::{Polyline, Sheet};
+    use buoyant::layout::job::{Polyline, Sheet};
     let cols = 6;
     let (mut cell_w, mut cell_h) = (0.0f64, 0.0f64);
     for x in &p.pieces {
@@ -109,7 +109,7 @@ fn preview(p: &parts::Parts, path: &std::path::Path) -> anyhow::Result<()> {
                 .collect()
         };
         let j = x.to_job_part();
-        parts.push(buoyant::job::JobPart {
+        parts.push(buoyant::layout::job::JobPart {
             engrave: mv(&j.engrave),
             score: mv(&j.score),
             inner: mv(&j.inner),
@@ -123,6 +123,6 @@ fn preview(p: &parts::Parts, path: &std::path::Path) -> anyhow::Result<()> {
         height_mm: rows as f64 * cell_h,
         parts,
     };
-    std::fs::write(path, buoyant::png_out::sheet_png(&sheet, 1.2)?)?;
+    std::fs::write(path, buoyant::output::png::sheet_png(&sheet, 1.2)?)?;
     Ok(())
 }

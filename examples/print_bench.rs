@@ -5,11 +5,11 @@
 use std::path::Path;
 use std::time::Instant;
 
-use buoyant::analyze::AnalyzeOptions;
+use buoyant::mesh::pose::{PoseSpec, Waterline};
 use buoyant::mesh::{Units, load};
-use buoyant::pose::{PoseSpec, Waterline};
-use buoyant::print3d::{PrintOptions, print};
-use buoyant::timings::Timings;
+use buoyant::physics::analyze::AnalyzeOptions;
+use buoyant::print::{PrintOptions, print};
+use buoyant::util::timings::Timings;
 
 fn main() {
     let spot = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/spot.stl");

@@ -5,9 +5,9 @@
 
 use std::time::Instant;
 
-use buoyant::pixels::{FillGrid, cut_layers};
-use buoyant::regions::Regions;
-use buoyant::slice::slice;
+use buoyant::design::pixels::{FillGrid, cut_layers};
+use buoyant::design::regions::Regions;
+use buoyant::design::slice::slice;
 
 const TARGET_VOLUME_MM3: f64 = 3.7e6;
 const THICKNESS_MM: f64 = 3.175;

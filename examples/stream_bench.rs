@@ -8,9 +8,9 @@
 
 use std::time::Instant;
 
-use buoyant::grbl_sim::{SimConfig, SimPort};
 use buoyant::machine::MachineCatalog;
-use buoyant::stream::{Program, Protocol, SendOptions, send};
+use buoyant::machine::grbl_sim::{SimConfig, SimPort};
+use buoyant::machine::stream::{Program, Protocol, SendOptions, send};
 
 fn main() -> anyhow::Result<()> {
     let n: usize = std::env::args()

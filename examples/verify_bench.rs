@@ -10,8 +10,8 @@ mod common;
 use std::time::Instant;
 
 use buoyant::design::design;
-use buoyant::load::LoadKind;
-use buoyant::timings::Timings;
+use buoyant::design::load::LoadKind;
+use buoyant::util::timings::Timings;
 use buoyant::verify::{VerifyOptions, verify_timed};
 
 fn main() {

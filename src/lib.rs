@@ -1,8 +1,23 @@
 //! buoyant: turn a 3D model into an object that floats the way its designer asked, then cut it.
 //!
-//! Data flows one way, one typed value per stage:
-//! [`mesh::Mesh`] -> [`pose::PosedMesh`] -> [`hydrostatics::Hydrostatics`] -> slices -> regions ->
-//! fill plan -> parts -> sheet layouts -> job -> SVG / DXF / PNG / G-code -> streamer -> port.
+//! The modules read as the pipeline, bottom to top; each stage hands the next one typed value:
+//!
+//! 1. [`mesh`]: a file -> [`mesh::Mesh`] (closed, oriented, mm) -> [`mesh::pose::PosedMesh`].
+//! 2. [`physics`]: a posed mesh at a waterline -> [`physics::hydrostatics::Hydrostatics`]; the
+//!    buoyancy LP shared by both fabrication paths, equilibrium and stability.
+//! 3. [`design`] (plywood): posed mesh -> slices -> watertight regions -> fill plan (LP, loading) ->
+//!    [`design::DesignFile`]. [`print`] is the 3D-printing path beside it: posed mesh -> voxels ->
+//!    hollowed STL.
+//! 4. [`layout`]: design -> parts (struts, strips, labels, kerf) -> sheet layouts (nesting) ->
+//!    [`layout::job::Job`], the ordered cuts.
+//! 5. [`output`]: job -> SVG / DXF / PNG files; [`machine`]: job -> G-code -> streamer -> port
+//!    (a real serial port or the simulated GRBL).
+//! 6. On top, reading the values of several stages: [`verify`] (how the design as built floats)
+//!    and [`make`] (design to every file in the job folder).
+//!
+//! Below everything: [`profiles`] (material profiles), [`catalog`] (built-in plus user YAML
+//! profiles, for materials and machines), [`error`] and [`util`] (plane geometry, union-find,
+//! atomic writes, timings).
 //!
 //! Units inside the library: millimetres, grams, newtons. Every public name or doc that carries a
 //! unit says which.
@@ -11,43 +26,20 @@
 // reject NaN along with non-positive values: both lints fight the clearer form here.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-pub mod analyze;
-pub mod bolts;
-pub mod cast;
-pub mod design;
-pub mod dsu;
-pub mod dxf_out;
+pub mod catalog;
 pub mod error;
-pub mod fsutil;
-pub mod gcode;
-pub mod geom2d;
-pub mod grbl_sim;
-pub mod hydrostatics;
-pub mod job;
-pub mod labels;
-pub mod load;
-pub mod lp;
-pub mod machine;
-pub mod make;
-pub mod mctet;
-pub mod mesh;
-pub mod nest;
-pub mod parts;
-pub mod pixels;
-pub mod png_out;
-pub mod port;
-pub mod pose;
-pub mod print3d;
 pub mod profiles;
-pub mod regions;
-pub mod report;
-pub mod shapes;
-pub mod slice;
-pub mod stability;
-pub mod stream;
-pub mod svg_out;
-pub mod timings;
+pub mod util;
+
+pub mod design;
+pub mod layout;
+pub mod machine;
+pub mod mesh;
+pub mod output;
+pub mod physics;
+pub mod print;
+
+pub mod make;
 pub mod verify;
-pub mod voxel;
 
 pub use error::{Error, Result};

@@ -9,16 +9,16 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use buoyant::gcode;
-use buoyant::grbl_sim::{SimConfig, SimPort};
+use buoyant::machine::gcode;
+use buoyant::machine::grbl_sim::{SimConfig, SimPort};
+use buoyant::machine::port::{self, Port};
+use buoyant::machine::stream::{self, OnError, Program, Protocol, SendOptions};
 use buoyant::machine::{Machine, MachineCatalog};
-use buoyant::port::{self, Port};
 use buoyant::profiles::Catalog;
-use buoyant::stream::{self, OnError, Program, Protocol, SendOptions};
 
 use buoyant::mesh::Units;
-use buoyant::pose::{Orientation, PoseSpec, Waterline, parse_vec3};
-use buoyant::timings::Timings;
+use buoyant::mesh::pose::{Orientation, PoseSpec, Waterline, parse_vec3};
+use buoyant::util::timings::Timings;
 
 /// Make 3D models float the way you ask, then cut them from plywood on a GRBL laser.
 #[derive(Parser)]
@@ -159,8 +159,8 @@ impl PoseArgs {
     fn model(
         &self,
         density_g_cm3: Option<f64>,
-    ) -> anyhow::Result<buoyant::analyze::AnalyzeOptions> {
-        Ok(buoyant::analyze::AnalyzeOptions {
+    ) -> anyhow::Result<buoyant::physics::analyze::AnalyzeOptions> {
+        Ok(buoyant::physics::analyze::AnalyzeOptions {
             units: self.units()?,
             pose: self.pose()?,
             waterline: self.waterline()?,
@@ -279,7 +279,7 @@ struct DesignArgs {
     pixel: f64,
     /// Dense loading: none (hollowing only), bolts, cast, or auto (the first feasible of those).
     #[arg(long, value_enum, default_value = "none")]
-    load: buoyant::load::LoadKind,
+    load: buoyant::design::load::LoadKind,
     /// Bolt profile for --load bolts (see profiles/: M8x40, M10x50).
     #[arg(long, default_value = "M8x40")]
     bolt: String,
@@ -349,8 +349,8 @@ struct LayoutArgs {
 }
 
 impl LayoutArgs {
-    fn options(&self) -> anyhow::Result<buoyant::make::LayoutOptions> {
-        use buoyant::nest::{NestOrder, RotationMode};
+    fn options(&self) -> anyhow::Result<buoyant::make::MakeOptions> {
+        use buoyant::layout::nest::{NestOrder, RotationMode};
         let rotation = match self.rotation.as_str() {
             "quarter" => RotationMode::Quarter,
             "locked" => RotationMode::Locked,
@@ -371,7 +371,7 @@ impl LayoutArgs {
             "--time-budget {} must be a number of seconds >= 0",
             self.time_budget
         );
-        let parts = buoyant::parts::PartsOptions {
+        let parts = buoyant::layout::parts::PartsOptions {
             struts: self.struts.parse()?,
             strut_width_mm: self.strut_width,
             drop_struts: self
@@ -397,14 +397,16 @@ impl LayoutArgs {
             },
             ..Default::default()
         };
-        Ok(buoyant::make::LayoutOptions {
+        Ok(buoyant::make::MakeOptions {
             machine: self.machine.clone(),
-            parts,
-            rotation,
-            part_in_part: !self.no_part_in_part,
-            order,
-            seed: self.seed,
-            time_budget: std::time::Duration::from_secs_f64(self.time_budget),
+            layout: buoyant::layout::LayoutOptions {
+                parts,
+                rotation,
+                part_in_part: !self.no_part_in_part,
+                order,
+                seed: self.seed,
+                time_budget: std::time::Duration::from_secs_f64(self.time_budget),
+            },
             png_px_per_mm: 2.0,
             progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
         })
@@ -561,7 +563,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let opts = a.pose.model(a.density)?;
     let mut t = Timings::start();
-    let report = buoyant::analyze::analyze(&a.pose.mesh, &opts, &mut t)?;
+    let report = buoyant::physics::analyze::analyze(&a.pose.mesh, &opts, &mut t)?;
     if a.json {
         for w in &report.warnings {
             eprintln!("warning: {w}");
@@ -605,7 +607,7 @@ fn job_bbox(path: &std::path::Path, machine: &Machine, sheet: usize) -> anyhow::
         f64::NEG_INFINITY,
     ];
     for part in &s.parts {
-        for op in buoyant::job::Operation::ORDER {
+        for op in buoyant::layout::job::Operation::ORDER {
             for pl in part.paths(op) {
                 for p in &pl.points {
                     let q = [p[0] + off[0], p[1] + off[1]];
@@ -670,7 +672,7 @@ fn print_report(r: stream::SendReport) {
 }
 
 fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
-    let opts = buoyant::print3d::PrintOptions {
+    let opts = buoyant::print::PrintOptions {
         model: a.pose.model(None)?,
         material: a.material,
         voxel_mm: a.voxel,
@@ -678,7 +680,7 @@ fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
         out: a.out,
     };
     let mut t = Timings::start();
-    let report = buoyant::print3d::print(&a.pose.mesh, &opts, &mut t)?;
+    let report = buoyant::print::print(&a.pose.mesh, &opts, &mut t)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -763,7 +765,7 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
         ..a.design
     })?;
     let d = buoyant::verify::read_design(&dir)?;
-    let s = buoyant::make::layout(&dir, &d, &opts)?;
+    let s = buoyant::make::write_job(&dir, &d, &opts)?;
     print!("{}", s.render());
     println!(
         "  {:<28} {} files in {}",
@@ -787,7 +789,7 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
 fn layout(a: LayoutDirArgs) -> anyhow::Result<ExitCode> {
     let opts = a.layout.options()?;
     let d = buoyant::verify::read_design(&a.dir)?;
-    let s = buoyant::make::layout(&a.dir, &d, &opts)?;
+    let s = buoyant::make::write_job(&a.dir, &d, &opts)?;
     print!("{}", s.render());
     println!(
         "  {:<28} {} files in {}",

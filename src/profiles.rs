@@ -4,10 +4,11 @@
 //! `BUOYANT_PROFILES` (or `--profiles`) is searched first, so users can add or override profiles by name.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::catalog::Entry;
 use crate::{Error, Result};
 
 /// The profiles shipped in `profiles/`, as (file name, text).
@@ -201,109 +202,78 @@ pub struct CastMaterial {
     pub density_g_cm3: f64,
 }
 
-/// Where profiles are looked up: a user folder first, then the built-in set.
-#[derive(Debug, Clone, Default)]
-pub struct Catalog {
-    dir: Option<PathBuf>,
+/// The material profiles: the built-in set plus `--profiles DIR` or `BUOYANT_PROFILES`.
+pub type Catalog = crate::catalog::Catalog<Profile>;
+
+impl Entry for Profile {
+    const WHAT: &'static str = "profile";
+    const ENV_DIR: &'static str = "BUOYANT_PROFILES";
+    const BUILTIN: &'static [(&'static str, &'static str)] = BUILTIN;
+
+    fn name(&self) -> &str {
+        Profile::name(self)
+    }
+
+    fn validate(&self, path: &Path) -> Result<()> {
+        validate(path, self)
+    }
 }
 
 impl Catalog {
-    /// A catalog searching `dir` (if any) before the built-in profiles. With `None`, the
-    /// `BUOYANT_PROFILES` environment variable is used when set.
-    pub fn new(dir: Option<PathBuf>) -> Self {
-        let dir = dir.or_else(|| std::env::var_os("BUOYANT_PROFILES").map(PathBuf::from));
-        Catalog { dir }
-    }
-
-    /// Every profile, user ones overriding built-ins of the same name, sorted by name.
-    pub fn all(&self) -> Result<Vec<Profile>> {
-        let mut by_name: BTreeMap<String, Profile> = BTreeMap::new();
-        for (file, text) in BUILTIN {
-            let p = parse_profile(Path::new(file), text)?;
-            by_name.insert(p.name().to_string(), p);
-        }
-        if let Some(dir) = &self.dir {
-            let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-            let mut files: Vec<PathBuf> = entries
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|x| x == "yaml" || x == "yml"))
-                .collect();
-            files.sort();
-            for f in files {
-                let text = std::fs::read_to_string(&f).map_err(|e| Error::io(&f, e))?;
-                let p = parse_profile(&f, &text)?;
-                by_name.insert(p.name().to_string(), p);
-            }
-        }
-        Ok(by_name.into_values().collect())
-    }
-
-    /// The profile called `name`, or an error listing the names that exist.
-    pub fn get(&self, name: &str) -> Result<Profile> {
-        let all = self.all()?;
-        if let Some(p) = all.iter().find(|p| p.name() == name) {
-            return Ok(p.clone());
-        }
-        let names: Vec<&str> = all.iter().map(|p| p.name()).collect();
-        Err(Error::Invalid(format!(
-            "no profile named '{name}'; known: {}",
-            names.join(", ")
-        )))
+    /// The profile called `name` when `pick` accepts its kind, else an error saying it is a
+    /// profile of another kind than `what`.
+    fn of_kind<T>(
+        &self,
+        name: &str,
+        what: &str,
+        pick: impl FnOnce(Profile) -> std::result::Result<T, Profile>,
+    ) -> Result<T> {
+        pick(self.get(name)?).map_err(|other| {
+            Error::Invalid(format!(
+                "profile '{name}' is a {} profile, not {what}",
+                kind_name(&other)
+            ))
+        })
     }
 
     /// The sheet material called `name`.
     pub fn sheet(&self, name: &str) -> Result<SheetMaterial> {
-        match self.get(name)? {
+        self.of_kind(name, "a sheet material", |p| match p {
             Profile::Sheet(s) => Ok(s),
-            other => Err(Error::Invalid(format!(
-                "profile '{name}' is a {} profile, not a sheet material",
-                kind_name(&other)
-            ))),
-        }
+            other => Err(other),
+        })
     }
 
     /// The printing material called `name`.
     pub fn print(&self, name: &str) -> Result<PrintMaterial> {
-        match self.get(name)? {
+        self.of_kind(name, "a printing material", |p| match p {
             Profile::Print(p) => Ok(p),
-            other => Err(Error::Invalid(format!(
-                "profile '{name}' is a {} profile, not a printing material",
-                kind_name(&other)
-            ))),
-        }
+            other => Err(other),
+        })
     }
 
     /// The bolt type called `name`.
     pub fn bolt(&self, name: &str) -> Result<BoltType> {
-        match self.get(name)? {
+        self.of_kind(name, "a bolt type", |p| match p {
             Profile::Bolt(b) => Ok(b),
-            other => Err(Error::Invalid(format!(
-                "profile '{name}' is a {} profile, not a bolt type",
-                kind_name(&other)
-            ))),
-        }
+            other => Err(other),
+        })
     }
 
     /// The casting material called `name`.
     pub fn cast(&self, name: &str) -> Result<CastMaterial> {
-        match self.get(name)? {
-            Profile::Cast(b) => Ok(b),
-            other => Err(Error::Invalid(format!(
-                "profile '{name}' is a {} profile, not a casting material",
-                kind_name(&other)
-            ))),
-        }
+        self.of_kind(name, "a casting material", |p| match p {
+            Profile::Cast(c) => Ok(c),
+            other => Err(other),
+        })
     }
 
     /// The fluid called `name`.
     pub fn fluid(&self, name: &str) -> Result<Fluid> {
-        match self.get(name)? {
+        self.of_kind(name, "a fluid", |p| match p {
             Profile::Fluid(f) => Ok(f),
-            other => Err(Error::Invalid(format!(
-                "profile '{name}' is a {} profile, not a fluid",
-                kind_name(&other)
-            ))),
-        }
+            other => Err(other),
+        })
     }
 }
 
@@ -315,19 +285,6 @@ fn kind_name(p: &Profile) -> &'static str {
         Profile::Bolt(_) => "bolt",
         Profile::Cast(_) => "cast",
     }
-}
-
-/// Parse and validate one profile file's text; errors name the file and the key.
-pub fn parse_profile(path: &Path, text: &str) -> Result<Profile> {
-    let p: Profile = serde_yaml::from_str(text).map_err(|e| {
-        let place = e
-            .location()
-            .map(|l| format!(" (line {}, column {})", l.line(), l.column()))
-            .unwrap_or_default();
-        Error::Invalid(format!("{}{place}: {e}", path.display()))
-    })?;
-    validate(path, &p)?;
-    Ok(p)
 }
 
 fn validate(path: &Path, p: &Profile) -> Result<()> {
@@ -425,7 +382,7 @@ mod tests {
 
     #[test]
     fn builtins_parse() {
-        let c = Catalog { dir: None };
+        let c = Catalog::builtin();
         let ply = c.sheet("plywood-3mm").unwrap();
         assert_eq!(ply.thickness_mm, 3.175);
         assert_eq!(ply.density_g_cm3, 0.63);
@@ -440,7 +397,7 @@ mod tests {
     #[test]
     fn unknown_key_is_rejected_with_file_name() {
         let text = "name: x\nkind: fluid\ndensity_g_cm3: 1\ncolour: blue\n";
-        let e = parse_profile(Path::new("x.yaml"), text)
+        let e = crate::catalog::parse::<Profile>(Path::new("x.yaml"), text)
             .unwrap_err()
             .to_string();
         assert!(e.contains("x.yaml") && e.contains("colour"), "{e}");
@@ -449,7 +406,7 @@ mod tests {
     #[test]
     fn bad_value_names_the_key() {
         let text = "name: x\nkind: fluid\ndensity_g_cm3: -1\n";
-        let e = parse_profile(Path::new("x.yaml"), text)
+        let e = crate::catalog::parse::<Profile>(Path::new("x.yaml"), text)
             .unwrap_err()
             .to_string();
         assert!(e.contains("density_g_cm3"), "{e}");
@@ -457,7 +414,7 @@ mod tests {
 
     #[test]
     fn wrong_kind_and_missing_name() {
-        let c = Catalog { dir: None };
+        let c = Catalog::builtin();
         assert!(
             c.sheet("water")
                 .unwrap_err()

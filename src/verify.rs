@@ -4,7 +4,7 @@
 //! count as displacement, Eq. 9) with the mass and centre of gravity of the parts as cut (struts and
 //! strips are removed scaffolding and not part of it) plus the bolts and cast material of the
 //! design's loading. From the target pose it settles to the nearest stable equilibrium
-//! ([`crate::stability::equilibrium`]). Sensitivity: central differences of the achieved pose in the
+//! ([`crate::physics::stability::equilibrium`]). Sensitivity: central differences of the achieved pose in the
 //! material density (the wood only: bolts and casting do not change with it) and the fluid density;
 //! a seeded Monte Carlo over densities drawn from the profile's standard deviation, one per sheet
 //! when the folder holds the `job.json` of a layout (a layer split over sheets takes the
@@ -19,13 +19,13 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::design::DesignFile;
-use crate::job::{Job, Polyline};
-use crate::load::MassSum;
-use crate::lp::PointMass;
+use crate::design::load::MassSum;
+use crate::design::slice::Slices;
+use crate::layout::job::{Job, Polyline};
 use crate::mesh::Mesh;
-use crate::slice::Slices;
-use crate::stability::{Body, Equilibrium, GzCurve, gz_curve, heel_trim};
-use crate::timings::Timings;
+use crate::physics::lp::PointMass;
+use crate::physics::stability::{Body, Equilibrium, GzCurve, gz_curve, heel_trim};
+use crate::util::timings::Timings;
 use crate::{Error, Result};
 
 /// Options of `verify`.
@@ -336,12 +336,12 @@ pub fn verify_timed(
             "the design as built sinks: it is heavier than the fluid it can displace".into(),
         )
     };
-    let eq = crate::stability::equilibrium(&b0, [0.0, 0.0]).ok_or_else(sinks)?;
+    let eq = crate::physics::stability::equilibrium(&b0, [0.0, 0.0]).ok_or_else(sinks)?;
     t.lap("equilibrium");
     let cr = d.hydrostatics.waterplane.center_of_roll_mm;
     let wl_err = |e: &Equilibrium, g: [f64; 3]| waterline_on_model(e, g, cr) - d.waterline_mm;
     let base_wl = wl_err(&eq, cg);
-    let solve = |b: &Body| crate::stability::equilibrium_near(b, &eq);
+    let solve = |b: &Body| crate::physics::stability::equilibrium_near(b, &eq);
 
     // Sensitivities by central differences of full solves from the achieved pose, in parallel
     // with the righting-arm curves. The material density scales the wood only.
@@ -379,7 +379,7 @@ pub fn verify_timed(
     t.lap("sensitivity and GZ curves");
 
     // Linearised response of the arms at the achieved pose (implicit function theorem).
-    let lin = crate::stability::Linearized::at(&b0, &eq);
+    let lin = crate::physics::stability::Linearized::at(&b0, &eq);
     let area = eq.floating.hydrostatics.waterplane.area_mm2.max(1e-9);
     let linear = |m: f64, g: [f64; 3]| -> ([f64; 2], f64) {
         let angles = lin.angles(m, g);
@@ -687,8 +687,8 @@ pub fn verify_dir(dir: &Path, opts: &VerifyOptions) -> Result<VerifyReport> {
     };
     let r = verify_timed(&d, shares.as_ref(), opts, &mut Timings::start())?;
     let json = serde_json::to_string_pretty(&r).map_err(|e| Error::Invalid(e.to_string()))?;
-    crate::fsutil::write_atomic(&dir.join("verify.json"), json.as_bytes())?;
-    crate::fsutil::write_atomic(&dir.join("gz.png"), &gz_png(&r)?)?;
+    crate::util::fsutil::write_atomic(&dir.join("verify.json"), json.as_bytes())?;
+    crate::util::fsutil::write_atomic(&dir.join("gz.png"), &gz_png(&r)?)?;
     Ok(r)
 }
 
@@ -697,13 +697,13 @@ mod tests {
     use std::sync::OnceLock;
 
     use super::*;
-    use crate::analyze::AnalyzeOptions;
+    use crate::design::load::{BoltPlacement, LoadKind, LoadReport};
     use crate::design::{DesignOptions, design};
-    use crate::job::{JobPart, Sheet};
-    use crate::load::{BoltPlacement, LoadKind, LoadReport};
+    use crate::layout::job::{JobPart, Sheet};
     use crate::mesh::Units;
-    use crate::pose::{PoseSpec, Waterline};
-    use crate::shapes::cuboid;
+    use crate::mesh::pose::{PoseSpec, Waterline};
+    use crate::mesh::shapes::cuboid;
+    use crate::physics::analyze::AnalyzeOptions;
 
     /// A 200 x 120 x 60 box designed (hollow only) to float at 25 mm, made once.
     fn box_design() -> &'static DesignFile {

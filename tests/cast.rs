@@ -8,8 +8,8 @@ mod common;
 use std::path::Path;
 use std::process::Output;
 
-use buoyant::geom2d::{BoolOp, Grid, boolean, multi_area};
-use buoyant::regions::boundary_distance_mm;
+use buoyant::design::regions::boundary_distance_mm;
+use buoyant::util::geom2d::{BoolOp, Grid, boolean, multi_area};
 use common::{polys, run_here as run, write_box};
 
 /// `design` of a 120 x 80 x 40 mm box asked to float with 85 % of its height submerged.

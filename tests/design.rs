@@ -110,9 +110,9 @@ fn box_is_hollowed_to_float_at_the_request() {
 
 #[test]
 fn tilted_slicing_keeps_the_hydrostatics() {
-    use buoyant::hydrostatics::hydrostatics;
+    use buoyant::mesh::pose::{PoseSpec, pose};
     use buoyant::mesh::{Mesh, Units, load};
-    use buoyant::pose::{PoseSpec, pose};
+    use buoyant::physics::hydrostatics::hydrostatics;
     let spot = load(&data("spot.stl"), Units::Mm).unwrap().mesh;
     let posed = pose(
         &spot,
@@ -124,7 +124,7 @@ fn tilted_slicing_keeps_the_hydrostatics() {
     .unwrap();
     let m = posed.mesh();
     for dir in [[0.0, 0.0, 1.0], [0.3, 0.0, 1.0], [0.2, -0.4, 1.0]] {
-        let s = buoyant::slice::slice(m.vertices(), m.faces(), dir, 3.175).unwrap();
+        let s = buoyant::design::slice::slice(m.vertices(), m.faces(), dir, 3.175).unwrap();
         let (v, f) = s.to_mesh().unwrap();
         let (stack, _) = Mesh::from_indexed(v, f, Path::new("stack")).unwrap();
         for h in [40.0, 60.0, 80.0] {

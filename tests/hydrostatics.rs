@@ -2,10 +2,12 @@
 
 use std::path::Path;
 
-use buoyant::hydrostatics::{Hydrostatics, equilibrium_waterline_mm, hydrostatics, solid_mass};
+use buoyant::mesh::pose::{Orientation, PoseSpec, pose};
+use buoyant::mesh::shapes::{cuboid, torus, uv_sphere};
 use buoyant::mesh::{Mesh, Units, load};
-use buoyant::pose::{Orientation, PoseSpec, pose};
-use buoyant::shapes::{cuboid, torus, uv_sphere};
+use buoyant::physics::hydrostatics::{
+    Hydrostatics, equilibrium_waterline_mm, hydrostatics, solid_mass,
+};
 
 fn data(name: &str) -> Mesh {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))

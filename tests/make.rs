@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-use buoyant::shapes::cuboid;
+use buoyant::mesh::shapes::cuboid;
 
 fn run(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_buoyant"))

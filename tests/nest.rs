@@ -2,11 +2,11 @@
 
 use std::time::Duration;
 
-use buoyant::geom2d::{Polygon, ring_contains, ring_distance};
-use buoyant::nest::{
+use buoyant::layout::nest::{
     NestOptions, NestOrder, NestPart, RotationMode, SheetLayouts, demo_parts, nest,
 };
 use buoyant::profiles::SheetSize;
+use buoyant::util::geom2d::{Polygon, ring_contains, ring_distance};
 
 fn square(x0: f64, y0: f64, s: f64) -> Vec<[f64; 2]> {
     vec![[x0, y0], [x0 + s, y0], [x0 + s, y0 + s], [x0, y0 + s]]

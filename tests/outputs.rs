@@ -3,14 +3,15 @@
 
 use std::path::PathBuf;
 
-use buoyant::dxf_out::write_sheet_dxf;
-use buoyant::geom2d::{Polygon, ring_contains, ring_distance};
-use buoyant::job::{Job, JobPart, Operation, Polyline, Sheet};
-use buoyant::labels::{part_label, text_polylines};
-use buoyant::nest::{NestOptions, cut_job_part, demo_parts, job_sheets, nest};
-use buoyant::png_out::{OverviewLayer, overview_png, sheet_png_size, write_sheet_png};
+use buoyant::layout::job::cut_job_part;
+use buoyant::layout::job::{Job, JobPart, Operation, Polyline, Sheet};
+use buoyant::layout::labels::{part_label, text_polylines};
+use buoyant::layout::nest::{NestOptions, demo_parts, job_sheets, nest};
+use buoyant::output::dxf::write_sheet_dxf;
+use buoyant::output::png::{OverviewLayer, overview_png, sheet_png_size, write_sheet_png};
+use buoyant::output::svg::{sheet_svg, write_sheet_svg};
 use buoyant::profiles::SheetSize;
-use buoyant::svg_out::{sheet_svg, write_sheet_svg};
+use buoyant::util::geom2d::{Polygon, ring_contains, ring_distance};
 
 const SPACING: f64 = 2.0;
 const MARGIN: f64 = 5.0;
@@ -120,7 +121,7 @@ fn dxf_reads_back_r2000_mm_with_the_same_polylines() {
         }
     }
     let mut expected = Vec::new();
-    for &i in &buoyant::svg_out::cut_order(sheet) {
+    for &i in &buoyant::output::style::cut_order(sheet) {
         for op in Operation::ORDER {
             for pl in sheet.parts[i].paths(op) {
                 expected.push((op.name().to_string(), pl.closed, pl.points.clone()));
@@ -353,8 +354,8 @@ fn small_sheet_svg_matches_golden() {
 fn sheet_outputs_are_named_per_sheet_and_byte_identical_on_rerun() {
     let job = nested_job(25);
     let (a, b) = (tmp(), tmp());
-    let wa = buoyant::svg_out::write_sheet_outputs(a.path(), &job, 1.0).unwrap();
-    let wb = buoyant::svg_out::write_sheet_outputs(b.path(), &job, 1.0).unwrap();
+    let wa = buoyant::output::write_sheet_outputs(a.path(), &job, 1.0).unwrap();
+    let wb = buoyant::output::write_sheet_outputs(b.path(), &job, 1.0).unwrap();
     assert_eq!(wa.len(), 3 * job.sheets.len());
     assert!(wa[0].ends_with("demo-sheet-01.svg") && wa[1].ends_with("demo-sheet-01.dxf"));
     for (x, y) in wa.iter().zip(&wb) {

@@ -8,9 +8,9 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use buoyant::design::DesignFile;
-use buoyant::geom2d::{Polygon, ring_distance, ring_signed_area};
-use buoyant::parts::{self, DropStrut, PartsOptions, StrutKind, StrutMode};
-use buoyant::shapes::cuboid;
+use buoyant::layout::parts::{self, DropStrut, PartsOptions, StrutKind, StrutMode};
+use buoyant::mesh::shapes::cuboid;
+use buoyant::util::geom2d::{Polygon, ring_distance, ring_signed_area};
 
 /// Three boxes, 30 mm tall: A and B side by side, C behind them, so every layer has three parts.
 fn three_boxes_design() -> &'static DesignFile {
@@ -619,6 +619,6 @@ fn the_same_design_gives_the_same_parts() {
     );
     assert_eq!(sa, sb);
     let f = out_dir().join("parts-determinism.json");
-    buoyant::fsutil::write_atomic(&f, sa.as_bytes()).unwrap();
+    buoyant::util::fsutil::write_atomic(&f, sa.as_bytes()).unwrap();
     assert_eq!(std::fs::read_to_string(&f).unwrap(), sb);
 }

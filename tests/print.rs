@@ -3,9 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use buoyant::mesh::shapes::cuboid;
 use buoyant::mesh::{Units, load};
-use buoyant::shapes::cuboid;
-use buoyant::voxel::point_triangle_dist2;
+use buoyant::print::voxel::point_triangle_dist2;
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -4,12 +4,12 @@ mod common;
 
 use std::time::Duration;
 
-use buoyant::gcode;
-use buoyant::grbl_sim::{SimConfig, SimPort, serve_pty};
 use buoyant::machine::MachineCatalog;
-use buoyant::port::{Port, open_serial};
+use buoyant::machine::gcode;
+use buoyant::machine::grbl_sim::{SimConfig, SimPort, serve_pty};
+use buoyant::machine::port::{Port, open_serial};
+use buoyant::machine::stream::{Program, SendOptions, send};
 use buoyant::profiles::Catalog;
-use buoyant::stream::{Program, SendOptions, send};
 
 fn machine() -> buoyant::machine::Machine {
     MachineCatalog::new(None).get("generic-grbl-diode").unwrap()
@@ -162,7 +162,7 @@ fn send_response_keeps_one_line_in_flight() {
     let mut port = SimPort::new(cfg);
     let program = Program::parse(&common::short_lines(300));
     let opts = SendOptions {
-        protocol: buoyant::stream::Protocol::SendResponse,
+        protocol: buoyant::machine::stream::Protocol::SendResponse,
         ..Default::default()
     };
     let r = send(&mut port, &program, &m, &opts).unwrap();

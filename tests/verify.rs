@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-use buoyant::shapes::cuboid;
+use buoyant::mesh::shapes::cuboid;
 use buoyant::verify::{VerifyOptions, read_design, verify};
 
 fn run(args: &[&str]) -> Output {

@@ -4,11 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use buoyant::analyze::AnalyzeOptions;
 use buoyant::design::DesignOptions;
-use buoyant::load::LoadKind;
+use buoyant::design::load::LoadKind;
+use buoyant::mesh::pose::{Orientation, PoseSpec, Waterline};
 use buoyant::mesh::{Units, load};
-use buoyant::pose::{Orientation, PoseSpec, Waterline};
+use buoyant::physics::analyze::AnalyzeOptions;
 
 /// A shipped test mesh (`tests/data/NAME.stl`).
 pub fn mesh(name: &str) -> PathBuf {

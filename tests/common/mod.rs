@@ -6,9 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use buoyant::geom2d::{Polygon, ring_contains};
-use buoyant::job::{Job, JobPart, Polyline, Sheet};
-use buoyant::shapes::cuboid;
+use buoyant::layout::job::{Job, JobPart, Polyline, Sheet};
+use buoyant::mesh::shapes::cuboid;
+use buoyant::util::geom2d::{Polygon, ring_contains};
 
 /// A square ring (mm).
 pub fn square(x: f64, y: f64, s: f64) -> Polyline {

@@ -1,0 +1,721 @@
+//! Embedded steel bolts as ballast (paper Sec. 8.1): where bolts may go, which to place, and the
+//! holes and mounting grid they need.
+//!
+//! A bolt of overall length d_z (head included) stands along the slice direction and spans
+//! k = ceil(d_z / T_slice) layers; a bolt starting at layer i may stand where its cell lies in
+//! E_i = ∩_{j=i..i+k-1} C_j. Cells are square blocks of pixels (pitch = head hole + two ribs), so
+//! the grid is the same on every layer. The wood of a used cell (the mounting grid, Fig. 10) is kept
+//! on the bolt's k layers and on the layer under its head, which holds it during assembly; the head
+//! and shank holes are cut through those k layers.
+//!
+//! Solving happens in two stages. Stage 1 places the bolts: an LP over the bolt candidates, the
+//! wood of every cell a bolt may use (one variable per cell and layer) and the remaining wood in
+//! coarse cells, with Eq. 11 written as "the bolts covering a cell in a layer <= the wood of that
+//! cell" (so at most one bolt, and only where the mounting grid stays). An integral relaxation is
+//! the exact MILP optimum; otherwise a small problem goes to microlp's branch and bound with a node
+//! budget (deterministic, unlike a time limit) and a large one is rounded at 0.5, keeping Eq. 11.
+//! Stage 2 fixes the bolts and their mounting grid and re-solves the wood at full pixel resolution,
+//! so the rounding error of the bolts is absorbed by the hollowing (hollowing and loading together).
+
+use std::f64::consts::PI;
+
+use microlp::{ComparisonOp, OptimizationDirection, Problem, SolutionStatus, SolveOptions};
+use rustc_hash::FxHashMap;
+
+use crate::design::load::{
+    BoltPlacement, BoltSolver, DesignContext, LoadKind, LoadReport, MassSum, PixelState, Plan,
+};
+use crate::design::pixels::LayerExtra;
+use crate::physics::lp::{Infeasible, PointMass};
+use crate::profiles::BoltType;
+use crate::util::geom2d::Polygon;
+use crate::{Error, Result};
+
+/// A pixel counts as wholly inside C_i from this fraction of its area: the regions' offsets sit a few
+/// micrometres off the pixel lines; a cell may overhang C by 1 % of a pixel (its hole never does).
+const FULL_FRACTION: f64 = 1.0 - 1e-2;
+/// Sides of the polygon cut for a round hole (circumscribed, so the bolt always fits).
+const HOLE_SIDES: usize = 32;
+/// Target number of coarse wood cells in stage 1.
+const STAGE1_WOOD_CELLS: usize = 1000;
+/// Bolt candidates up to which a fractional relaxation goes to branch and bound.
+const MILP_MAX_BOLTS: usize = 1500;
+/// Branch-and-bound node budget (deterministic).
+const MILP_NODES: u64 = 300;
+/// Fractional bolts added back one by one when the wood alone cannot absorb the rounding.
+const MAX_REPAIRS: usize = 8;
+
+/// The geometry of one bolt type on one design's layers.
+#[derive(Debug, Clone, Copy)]
+struct BoltGeometry {
+    /// Layers a bolt spans.
+    k: usize,
+    /// Of those, layers (from the bottom) that get the head hole.
+    head_layers: usize,
+    /// Cell side in pixels.
+    n: i32,
+    /// Pixel size (mm).
+    p: f64,
+    /// Centre of mass above the bottom of the bolt's first layer (mm).
+    s_center_mm: f64,
+    /// Offset of the cell grid from the pixel grid (pixels), chosen to fit the most bolts.
+    offset: (i32, i32),
+}
+
+impl BoltGeometry {
+    fn new(b: &BoltType, t: f64, p: f64) -> BoltGeometry {
+        let k = ((b.overall_length_mm() / t) - 1e-9).ceil().max(1.0) as usize;
+        let head_layers = ((b.head_height_mm / t) - 1e-9).ceil().clamp(1.0, k as f64) as usize;
+        let n = ((b.pitch_mm() / p) - 1e-9).ceil().max(1.0) as i32;
+        // Head: a hexagon (3 sqrt(3) / 8 e^2 in area); shank: a cylinder.
+        let vh = 3.0 * 3f64.sqrt() / 8.0 * b.head_across_corners_mm.powi(2) * b.head_height_mm;
+        let vs = PI / 4.0 * b.shank_diameter_mm.powi(2) * b.length_mm;
+        let s_center_mm =
+            (vh * 0.5 * b.head_height_mm + vs * (b.head_height_mm + 0.5 * b.length_mm)) / (vh + vs);
+        BoltGeometry {
+            k,
+            head_layers,
+            n,
+            p,
+            s_center_mm,
+            offset: (0, 0),
+        }
+    }
+    /// The cell holding pixel `(col, row)`.
+    fn cell_of(&self, col: i32, row: i32) -> (i32, i32) {
+        (
+            (col - self.offset.0).div_euclid(self.n),
+            (row - self.offset.1).div_euclid(self.n),
+        )
+    }
+    /// Centre of cell `(bc, br)` in the layer frame (mm).
+    fn center(&self, cell: (i32, i32)) -> [f64; 2] {
+        let n = self.n as f64;
+        [
+            ((cell.0 as f64 + 0.5) * n + self.offset.0 as f64) * self.p,
+            ((cell.1 as f64 + 0.5) * n + self.offset.1 as f64) * self.p,
+        ]
+    }
+}
+
+/// A regular polygon around a circle of `diameter_mm` at `c`, counter-clockwise.
+fn hole(c: [f64; 2], diameter_mm: f64) -> Polygon {
+    let r = 0.5 * diameter_mm / (PI / HOLE_SIDES as f64).cos();
+    Polygon {
+        outer: (0..HOLE_SIDES)
+            .map(|q| {
+                let a = 2.0 * PI * q as f64 / HOLE_SIDES as f64;
+                [c[0] + r * a.cos(), c[1] + r * a.sin()]
+            })
+            .collect(),
+        holes: vec![],
+    }
+}
+
+/// One possible bolt.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    layer: usize,
+    cell: (i32, i32),
+    /// Bolt mass minus the wood of its holes (g) and where that net mass sits (mm).
+    net: PointMass,
+}
+
+/// Plan bolts of type `bolt` for `ctx`.
+pub fn plan(ctx: &DesignContext, bolt: &BoltType) -> Result<std::result::Result<Plan, Infeasible>> {
+    let g = BoltGeometry::new(bolt, ctx.thickness_mm, ctx.grid.pixel_mm());
+    let nl = ctx.slices.len();
+    if g.k > nl {
+        return Ok(Err(Infeasible::NoRoom {
+            what: format!(
+                "a {} bolt: it is {:.1} mm long and spans {} layers, but the stack has {nl}",
+                bolt.name,
+                bolt.overall_length_mm(),
+                g.k
+            ),
+        }));
+    }
+    let pixels = ctx.grid.pixels();
+    let mut g = g;
+    g.offset = best_offset(ctx, &g);
+    let full = ctx.grid.pixel_mm().powi(2) * FULL_FRACTION;
+    // Cells whose every pixel lies wholly inside C_j, per layer.
+    let mut whole: Vec<FxHashMap<(i32, i32), i32>> = vec![FxHashMap::default(); nl];
+    for px in pixels {
+        if px.area_mm2 >= full {
+            *whole[px.layer as usize]
+                .entry(g.cell_of(px.col, px.row))
+                .or_default() += 1;
+        }
+    }
+    let cells_in = |j: usize| -> Vec<(i32, i32)> {
+        let mut v: Vec<(i32, i32)> = whole[j]
+            .iter()
+            .filter(|&(_, &c)| c == g.n * g.n)
+            .map(|(&k, _)| k)
+            .collect();
+        v.sort_unstable();
+        v
+    };
+    let frame = ctx.slices.frame();
+    let t = ctx.thickness_mm;
+    let rho = ctx.wood_density_g_cm3;
+    let mut candidates = Vec::new();
+    for i in 0..=(nl - g.k) {
+        for cell in cells_in(i) {
+            if !(i + 1..i + g.k).all(|j| whole[j].get(&cell) == Some(&(g.n * g.n))) {
+                continue;
+            }
+            let c = g.center(cell);
+            let mut net = MassSum::default();
+            net.add(
+                bolt.mass_g,
+                frame.to_world(c, ctx.slices.span_mm(i)[0] + g.s_center_mm),
+            );
+            for j in i..i + g.k {
+                let d = if j - i < g.head_layers {
+                    bolt.head_hole_mm()
+                } else {
+                    bolt.shank_hole_mm()
+                };
+                let a = hole(c, d).area();
+                net.add(
+                    -a * t * rho / 1000.0,
+                    frame.to_world(c, ctx.slices.mid_mm(j)),
+                );
+            }
+            candidates.push(Candidate {
+                layer: i,
+                cell,
+                net: net.point(),
+            });
+        }
+    }
+    if candidates.is_empty() {
+        return Ok(Err(Infeasible::NoRoom {
+            what: format!(
+                "a {} bolt: no {:.1} mm cell lies inside the cuttable region of {} consecutive \
+                 layers (E_i is empty); use a shorter or thinner bolt, thinner walls or smaller \
+                 pixels",
+                bolt.name,
+                g.n as f64 * g.p,
+                g.k
+            ),
+        }));
+    }
+    let placed = match place(ctx, &g, &candidates)? {
+        Ok(p) => p,
+        Err(why) => return Ok(Err(why)),
+    };
+    finish(ctx, bolt, &g, &candidates, placed)
+}
+
+/// The offset of the cell grid (in pixels, each axis in 0..n) that gives the most bolt
+/// candidates: cells whose n x n pixels are all wholly inside C_j for k consecutive layers.
+fn best_offset(ctx: &DesignContext, g: &BoltGeometry) -> (i32, i32) {
+    let pixels = ctx.grid.pixels();
+    let nl = ctx.slices.len();
+    let full = g.p * g.p * FULL_FRACTION;
+    let (mut c0, mut r0, mut c1, mut r1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
+    for px in pixels {
+        c0 = c0.min(px.col);
+        r0 = r0.min(px.row);
+        c1 = c1.max(px.col);
+        r1 = r1.max(px.row);
+    }
+    if c0 > c1 {
+        return (0, 0);
+    }
+    let (w, h) = ((c1 - c0 + 1) as usize, (r1 - r0 + 1) as usize);
+    // run[j][pixel]: consecutive layers up to j where the pixel is wholly inside C.
+    let mut run = vec![vec![0u16; w * h]; nl];
+    let mut full_at = vec![vec![false; w * h]; nl];
+    for px in pixels {
+        if px.area_mm2 >= full {
+            full_at[px.layer as usize][(px.row - r0) as usize * w + (px.col - c0) as usize] = true;
+        }
+    }
+    for j in 0..nl {
+        for q in 0..w * h {
+            if full_at[j][q] {
+                run[j][q] = if j > 0 { run[j - 1][q] + 1 } else { 1 };
+            }
+        }
+    }
+    let n = g.n as usize;
+    let mut counts = vec![0usize; n * n];
+    // Sum of candidate cell centres per offset (pixels), to prefer a grid centred on C_B.
+    let mut sums = vec![[0.0f64; 2]; n * n];
+    let mut sat = vec![0u32; (w + 1) * (h + 1)];
+    for top in g.k - 1..nl {
+        // Summed-area table of the pixels inside C on all k layers ending at `top`.
+        for y in 0..h {
+            let mut row_sum = 0u32;
+            for x in 0..w {
+                row_sum += u32::from(run[top][y * w + x] as usize >= g.k);
+                sat[(y + 1) * (w + 1) + x + 1] = sat[y * (w + 1) + x + 1] + row_sum;
+            }
+        }
+        let area = |x: usize, y: usize| -> u32 {
+            sat[(y + n) * (w + 1) + x + n] + sat[y * (w + 1) + x]
+                - sat[y * (w + 1) + x + n]
+                - sat[(y + n) * (w + 1) + x]
+        };
+        for oy in 0..n {
+            for ox in 0..n {
+                // Offsets are taken modulo n in absolute pixel coordinates.
+                let sx = (ox as i32 - c0).rem_euclid(n as i32) as usize;
+                let sy = (oy as i32 - r0).rem_euclid(n as i32) as usize;
+                let mut y = sy;
+                while y + n <= h {
+                    let mut x = sx;
+                    while x + n <= w {
+                        if area(x, y) == (n * n) as u32 {
+                            counts[oy * n + ox] += 1;
+                            sums[oy * n + ox][0] += (c0 + x as i32) as f64 + 0.5 * n as f64;
+                            sums[oy * n + ox][1] += (r0 + y as i32) as f64 + 0.5 * n as f64;
+                        }
+                        x += n;
+                    }
+                    y += n;
+                }
+            }
+        }
+    }
+    // Most candidates first; among those, the grid whose candidates centre nearest C_B (in
+    // pixels), so a symmetric model gets a symmetric grid.
+    let cb = ctx.target.center_xy_mm;
+    let cb = ctx.slices.frame().to_layer([cb[0], cb[1], 0.0]);
+    let off_centre = |q: usize| {
+        let k = counts[q].max(1) as f64;
+        let (du, dv) = (sums[q][0] / k - cb[0] / g.p, sums[q][1] / k - cb[1] / g.p);
+        du * du + dv * dv
+    };
+    let most = counts.iter().copied().max().unwrap_or(0);
+    let best = (0..n * n)
+        .filter(|&q| counts[q] == most)
+        .min_by(|&a, &b| off_centre(a).total_cmp(&off_centre(b)).then(a.cmp(&b)))
+        .unwrap_or(0);
+    ((best % n) as i32, (best / n) as i32)
+}
+
+/// The bolts chosen in stage 1 and how.
+struct Placement {
+    chosen: Vec<usize>,
+    /// Fractional candidates left out, best first, to add back if the wood cannot absorb the rounding.
+    spare: Vec<usize>,
+    solver: BoltSolver,
+}
+
+/// Stage 1: choose the bolts.
+fn place(
+    ctx: &DesignContext,
+    g: &BoltGeometry,
+    cands: &[Candidate],
+) -> Result<std::result::Result<Placement, Infeasible>> {
+    let pixels = ctx.grid.pixels();
+    // Cell-layers a bolt may use: its k layers and the floor under it.
+    let mut cell_var: FxHashMap<(usize, (i32, i32)), usize> = FxHashMap::default();
+    let mut cell_list: Vec<(usize, (i32, i32))> = Vec::new();
+    for c in cands {
+        for j in c.layer.saturating_sub(1)..c.layer + g.k {
+            cell_var.entry((j, c.cell)).or_insert_with(|| {
+                cell_list.push((j, c.cell));
+                cell_list.len() - 1
+            });
+        }
+    }
+    // Aggregate the wood: cell-layer variables and coarse cells for the rest.
+    let mut cell_mass = vec![MassSum::default(); cell_list.len()];
+    let free: usize = pixels.len();
+    let m = ((free as f64 / STAGE1_WOOD_CELLS as f64).sqrt().ceil() as i32).max(1);
+    let mut coarse: FxHashMap<(u32, i32, i32), usize> = FxHashMap::default();
+    let mut coarse_mass: Vec<MassSum> = Vec::new();
+    let mut fixed = MassSum::default();
+    fixed.add(ctx.solid.mass_g, ctx.solid.centroid_mm);
+    for px in pixels {
+        fixed.add(-px.mass_g, px.centroid_mm);
+        let cell = g.cell_of(px.col, px.row);
+        if let Some(&v) = cell_var.get(&(px.layer as usize, cell)) {
+            cell_mass[v].add(px.mass_g, px.centroid_mm);
+        } else {
+            let key = (px.layer, px.col.div_euclid(m), px.row.div_euclid(m));
+            let v = *coarse.entry(key).or_insert_with(|| {
+                coarse_mass.push(MassSum::default());
+                coarse_mass.len() - 1
+            });
+            coarse_mass[v].add(px.mass_g, px.centroid_mm);
+        }
+    }
+    // Well-conditioned rows: masses in units of the target, lengths in units of the model size.
+    let tgt = ctx.target;
+    let ms = 1.0 / tgt.mass_g.max(1e-12);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for px in pixels {
+        for q in 0..3 {
+            lo = lo.min(px.centroid_mm[q]);
+            hi = hi.max(px.centroid_mm[q]);
+        }
+    }
+    let ls = 1.0 / (hi - lo).max(1e-9);
+    let origin = [tgt.center_xy_mm[0], tgt.center_xy_mm[1], 0.5 * (lo + hi)];
+    let coords = |p: PointMass| -> [f64; 4] {
+        [
+            p.mass_g * ms,
+            (p.centroid_mm[0] - origin[0]) * ls,
+            (p.centroid_mm[1] - origin[1]) * ls,
+            (p.centroid_mm[2] - origin[2]) * ls,
+        ]
+    };
+    let fx = coords(fixed.point());
+    let rhs = [
+        (tgt.mass_g - fixed.mass_g) * ms,
+        -fx[0] * fx[1],
+        -fx[0] * fx[2],
+    ];
+    let build = |integer: bool, objective_mass: bool| -> (Problem, Vec<microlp::Variable>) {
+        let dir = if objective_mass {
+            OptimizationDirection::Maximize
+        } else {
+            OptimizationDirection::Minimize
+        };
+        let mut pr = Problem::new(dir);
+        let mut rows = [Vec::new(), Vec::new(), Vec::new()];
+        let mut add = |pr: &mut Problem, pm: PointMass, int: bool| {
+            let c = coords(pm);
+            let obj = if objective_mass { c[0] } else { c[0] * c[3] };
+            let v = if int {
+                pr.add_integer_var(obj, (0, 1))
+            } else {
+                pr.add_var(obj, (0.0, 1.0))
+            };
+            rows[0].push((v, c[0]));
+            rows[1].push((v, c[0] * c[1]));
+            rows[2].push((v, c[0] * c[2]));
+            v
+        };
+        for w in &coarse_mass {
+            add(&mut pr, w.point(), false);
+        }
+        let wv: Vec<_> = cell_mass
+            .iter()
+            .map(|w| add(&mut pr, w.point(), false))
+            .collect();
+        let bv: Vec<_> = cands.iter().map(|c| add(&mut pr, c.net, integer)).collect();
+        if !objective_mass {
+            for (r, b) in rows.into_iter().zip(rhs) {
+                pr.add_constraint(r, ComparisonOp::Eq, b);
+            }
+        }
+        // Eq. 11 with the mounting grid: the bolts covering a cell in a layer <= its wood.
+        let mut cover: Vec<Vec<(microlp::Variable, f64)>> = vec![Vec::new(); cell_list.len()];
+        for (c, &b) in cands.iter().zip(&bv) {
+            for j in c.layer..c.layer + g.k {
+                cover[cell_var[&(j, c.cell)]].push((b, 1.0));
+            }
+            if c.layer > 0 {
+                let floor = cell_var[&(c.layer - 1, c.cell)];
+                pr.add_constraint([(b, 1.0), (wv[floor], -1.0)], ComparisonOp::Le, 0.0);
+            }
+        }
+        for (row, &w) in cover.into_iter().zip(&wv) {
+            if !row.is_empty() {
+                let mut row = row;
+                row.push((w, -1.0));
+                pr.add_constraint(row, ComparisonOp::Le, 0.0);
+            }
+        }
+        (pr, bv)
+    };
+    let (relax, bv) = build(false, false);
+    let sol = match relax.solve() {
+        Ok(out) => match out.into_solution() {
+            Ok(s) => s,
+            Err(_) => return Err(Error::Invalid("bolt placement LP was interrupted".into())),
+        },
+        Err(microlp::Error::Infeasible) => {
+            return Ok(Err(explain_infeasible(ctx, fixed.mass_g, &build)?));
+        }
+        Err(e) => {
+            // A numerical failure next to infeasibility: the mass bound tells which it was.
+            return match explain_infeasible(ctx, fixed.mass_g, &build)? {
+                why @ Infeasible::TooLight { .. } => Ok(Err(why)),
+                _ => Err(Error::Invalid(format!(
+                    "{}: bolt placement LP failed ({e}); try another --pixel or --bolt",
+                    ctx.path.display()
+                ))),
+            };
+        }
+    };
+    let values: Vec<f64> = bv.iter().map(|&b| sol.var_value(b)).collect();
+    let fractional: Vec<usize> = (0..cands.len())
+        .filter(|&i| values[i] > 1e-6 && values[i] < 1.0 - 1e-6)
+        .collect();
+    if fractional.is_empty() {
+        // An integral relaxation optimum is the MILP optimum.
+        let chosen = (0..cands.len()).filter(|&i| values[i] > 0.5).collect();
+        return Ok(Ok(Placement {
+            chosen,
+            spare: vec![],
+            solver: BoltSolver::Milp,
+        }));
+    }
+    if cands.len() <= MILP_MAX_BOLTS {
+        let (milp, bv) = build(true, false);
+        let mut opts = SolveOptions::default();
+        opts.node_limit = Some(MILP_NODES);
+        if let Ok(microlp::SolveOutcome::Solution(s)) = milp.solve_with(opts) {
+            let chosen = (0..cands.len())
+                .filter(|&i| s.var_value(bv[i]) > 0.5)
+                .collect();
+            let solver = if s.status() == SolutionStatus::Optimal {
+                BoltSolver::Milp
+            } else {
+                BoltSolver::MilpNodeLimit
+            };
+            return Ok(Ok(Placement {
+                chosen,
+                spare: vec![],
+                solver,
+            }));
+        }
+    }
+    let (chosen, spare) = round_keeping_eq11(&values, cands, g.k);
+    Ok(Ok(Placement {
+        chosen,
+        spare,
+        solver: BoltSolver::LpRounded,
+    }))
+}
+
+/// Round a relaxation at 0.5, from the largest value down, skipping a bolt that would share a
+/// cell and layer with one already chosen (two bolts at exactly 0.5 in one Eq. 11 row would both
+/// round up). Returns the chosen bolts and, best first, the fractional ones below 0.5.
+fn round_keeping_eq11(values: &[f64], cands: &[Candidate], k: usize) -> (Vec<usize>, Vec<usize>) {
+    let mut order: Vec<usize> = (0..cands.len()).collect();
+    order.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
+    let mut used: FxHashMap<(usize, (i32, i32)), ()> = FxHashMap::default();
+    let (mut chosen, mut spare) = (Vec::new(), Vec::new());
+    for i in order {
+        let c = &cands[i];
+        if values[i] <= 1e-6 {
+            break;
+        }
+        let free = (c.layer..c.layer + k).all(|j| !used.contains_key(&(j, c.cell)));
+        if values[i] > 0.5 - 1e-9 && free {
+            for j in c.layer..c.layer + k {
+                used.insert((j, c.cell), ());
+            }
+            chosen.push(i);
+        } else if values[i] < 0.5 {
+            spare.push(i);
+        }
+    }
+    (chosen, spare)
+}
+
+/// Why stage 1 has no solution: too light even fully loaded, or the C_G cannot be centred;
+/// `fixed_g` is the shell's mass (the solid less every pixel).
+fn explain_infeasible(
+    ctx: &DesignContext,
+    fixed_g: f64,
+    build: &dyn Fn(bool, bool) -> (Problem, Vec<microlp::Variable>),
+) -> Result<Infeasible> {
+    let (heaviest, _) = build(false, true);
+    let s = heaviest
+        .solve()
+        .map_err(|e| Error::Invalid(format!("bolt mass bound LP failed: {e}")))?
+        .into_solution()
+        .map_err(|_| Error::Invalid("bolt mass bound LP was interrupted".into()))?;
+    // The objective is the fill mass in units of the target, on top of the fixed shell.
+    let heaviest_g = fixed_g + s.objective() * ctx.target.mass_g;
+    Ok(if heaviest_g < ctx.target.mass_g {
+        Infeasible::TooLight {
+            heaviest_g,
+            target_g: ctx.target.mass_g,
+        }
+    } else {
+        Infeasible::CannotCenter {
+            target_g: ctx.target.mass_g,
+        }
+    })
+}
+
+/// Stage 2: fix the chosen bolts and their mounting grid, re-solve the wood, build the plan.
+fn finish(
+    ctx: &DesignContext,
+    bolt: &BoltType,
+    g: &BoltGeometry,
+    cands: &[Candidate],
+    placed: Placement,
+) -> Result<std::result::Result<Plan, Infeasible>> {
+    let mut chosen = placed.chosen;
+    let mut spare = placed.spare.into_iter();
+    let mut repairs = 0;
+    loop {
+        let mut grid_cells: FxHashMap<(usize, (i32, i32)), ()> = FxHashMap::default();
+        let mut dense = MassSum::default();
+        for &i in &chosen {
+            let c = &cands[i];
+            for j in c.layer.saturating_sub(1)..c.layer + g.k {
+                grid_cells.insert((j, c.cell), ());
+            }
+            dense.add(c.net.mass_g, c.net.centroid_mm);
+        }
+        let state: Vec<PixelState> = ctx
+            .grid
+            .pixels()
+            .iter()
+            .map(|px| {
+                let cell = g.cell_of(px.col, px.row);
+                if grid_cells.contains_key(&(px.layer as usize, cell)) {
+                    PixelState::Wood
+                } else {
+                    PixelState::Free
+                }
+            })
+            .collect();
+        match ctx.solve_wood(&state, dense.point())? {
+            Ok((removed, solution)) => {
+                return Ok(Ok(build_plan(
+                    ctx,
+                    bolt,
+                    g,
+                    cands,
+                    &chosen,
+                    removed,
+                    solution,
+                    placed.solver,
+                )));
+            }
+            Err(why) => {
+                // Rounding down left it too light: add the best fractional bolt that fits.
+                let next = spare.by_ref().find(|&i| {
+                    let c = &cands[i];
+                    chosen.iter().all(|&o| {
+                        let d = &cands[o];
+                        d.cell != c.cell || d.layer + g.k <= c.layer || c.layer + g.k <= d.layer
+                    })
+                });
+                match (why, next) {
+                    (Infeasible::TooLight { .. }, Some(i)) if repairs < MAX_REPAIRS => {
+                        chosen.push(i);
+                        repairs += 1;
+                    }
+                    (why, _) => return Ok(Err(why)),
+                }
+            }
+        }
+    }
+}
+
+/// The plan of the chosen bolts: holes, kept mounting grid, placements.
+#[allow(clippy::too_many_arguments)]
+fn build_plan(
+    ctx: &DesignContext,
+    bolt: &BoltType,
+    g: &BoltGeometry,
+    cands: &[Candidate],
+    chosen: &[usize],
+    removed: crate::design::load::Removed,
+    solution: crate::physics::lp::FillSolution,
+    solver: BoltSolver,
+) -> Plan {
+    let nl = ctx.slices.len();
+    let frame = ctx.slices.frame();
+    let mut extra = vec![LayerExtra::default(); nl];
+    let mut order: Vec<usize> = chosen.to_vec();
+    order.sort_by_key(|&i| (cands[i].layer, cands[i].cell));
+    let side = g.n as f64 * g.p;
+    let mut bolts = Vec::with_capacity(order.len());
+    for &i in &order {
+        let c = &cands[i];
+        let center = g.center(c.cell);
+        // A point of the mounting grid outside the hole: near the cell's corner.
+        let corner = [center[0] - 0.45 * side, center[1] - 0.45 * side];
+        for j in c.layer.saturating_sub(1)..c.layer + g.k {
+            extra[j].keep_uv_mm.push(corner);
+            if j >= c.layer {
+                let d = if j - c.layer < g.head_layers {
+                    bolt.head_hole_mm()
+                } else {
+                    bolt.shank_hole_mm()
+                };
+                extra[j].holes.push(hole(center, d));
+            }
+        }
+        bolts.push(BoltPlacement {
+            layer_start: c.layer,
+            layers: g.k,
+            center_uv_mm: center,
+            center_mm: frame.to_world(center, ctx.slices.span_mm(c.layer)[0] + g.s_center_mm),
+            mass_g: bolt.mass_g,
+        });
+    }
+    Plan {
+        removed,
+        extra,
+        cast: vec![],
+        load: LoadReport {
+            load: LoadKind::Bolts,
+            bolt: Some(bolt.name.clone()),
+            bolt_solver: Some(solver),
+            bolts,
+            ..LoadReport::default()
+        },
+        solution,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn m8() -> BoltType {
+        crate::profiles::Catalog::new(None).bolt("M8x40").unwrap()
+    }
+
+    #[test]
+    fn geometry_of_an_m8_on_eighth_inch_plywood() {
+        let g = BoltGeometry::new(&m8(), 3.175, 2.0);
+        // 45.3 mm over 3.175 mm layers: 14.3 -> 15 layers; the 5.3 mm head takes 2.
+        assert_eq!(g.k, 15);
+        assert_eq!(g.head_layers, 2);
+        // Pitch 14.98 + 6 = 20.98 mm -> 11 pixels of 2 mm.
+        assert_eq!(g.n, 11);
+        assert!(g.s_center_mm > 5.3 && g.s_center_mm < 25.3);
+    }
+
+    #[test]
+    fn rounding_keeps_eq_11() {
+        let at = |layer: usize, cell: (i32, i32)| Candidate {
+            layer,
+            cell,
+            net: PointMass::default(),
+        };
+        // k = 4: bolts 0 and 1 share cell (0, 0) on layers 2-4; bolt 2 is elsewhere.
+        let cands = [at(0, (0, 0)), at(2, (0, 0)), at(0, (1, 0)), at(6, (0, 0))];
+        let (chosen, spare) = round_keeping_eq11(&[0.5, 0.5, 0.9, 0.3], &cands, 4);
+        assert_eq!(
+            chosen,
+            vec![2, 0],
+            "one of the two tied bolts, the larger value first"
+        );
+        assert_eq!(spare, vec![3]);
+        let (chosen, _) = round_keeping_eq11(&[0.2, 0.7, 0.0, 1.0], &cands, 4);
+        assert_eq!(chosen, vec![3, 1], "layers 2-5 and 6-9 do not collide");
+    }
+
+    #[test]
+    fn holes_contain_their_circle() {
+        let h = hole([1.0, 2.0], 10.0);
+        for p in &h.outer {
+            let r = ((p[0] - 1.0).powi(2) + (p[1] - 2.0).powi(2)).sqrt();
+            assert!(r >= 5.0);
+        }
+        // Edge midpoints (the closest points to the centre) are on the circle.
+        let (a, b) = (h.outer[0], h.outer[1]);
+        let mid = [(a[0] + b[0]) / 2.0 - 1.0, (a[1] + b[1]) / 2.0 - 2.0];
+        assert!(((mid[0].powi(2) + mid[1].powi(2)).sqrt() - 5.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,514 @@
+//! `buoyant design`: decide which part of each plywood layer to cut away so the stack floats as
+//! asked and stays watertight (paper Sec. 4, 7.1-7.3), and write `design.json`.
+//!
+//! Stages: posed mesh -> [`Slices`] (mid-plane sections) -> hydrostatics of the sliced object (the
+//! stack of prisms as a closed mesh, so cavities and tilted layers are exact) -> [`Regions`]
+//! (Eq. 10) -> [`FillGrid`] (pixels of C_i) -> the LP -> rounding -> cut-outs and parts per layer.
+//!
+//! In: a [`crate::mesh::pose::PosedMesh`], a waterline and a material. Out: a [`DesignFile`]
+//! (every layer's outline, cuttable region, cut-outs, loading and the report), written as
+//! `design.json`. Owns the plywood stages: [`slice`], [`regions`] (Eq. 10), [`pixels`] (fill
+//! variables and cut contours), [`load`] (what a loading adds) with its strategies [`bolts`]
+//! (Sec. 8.1) and [`cast`] (Sec. 8.2).
+
+pub mod bolts;
+pub mod cast;
+pub mod load;
+pub mod pixels;
+pub mod regions;
+pub mod slice;
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::design::load::{DesignContext, LoadKind, LoadReport, MassSum, Plan};
+use crate::design::pixels::{FillGrid, cut_layers_with};
+use crate::design::regions::Regions;
+use crate::mesh::pose;
+use crate::mesh::{self, Mesh};
+use crate::physics::analyze::AnalyzeOptions;
+use crate::physics::hydrostatics::{Hydrostatics, hydrostatics, solid_mass};
+use crate::physics::lp::{Infeasible, PointMass, Target};
+use crate::physics::report::{DesignReport, Process, explain};
+use crate::profiles::Catalog;
+use crate::util::geom2d::{MultiPolygon, ring_moments};
+use crate::util::timings::Timings;
+use crate::{Error, Result};
+
+/// Format version of `design.json`.
+pub const DESIGN_VERSION: u32 = 1;
+
+/// What to design.
+#[derive(Debug, Clone)]
+pub struct DesignOptions {
+    /// Mesh units, pose, waterline and fluid density (`density_g_cm3` is ignored).
+    pub model: AnalyzeOptions,
+    /// Sheet material profile name.
+    pub material: String,
+    /// Measured sheet thickness overriding the profile's (mm).
+    pub thickness_mm: Option<f64>,
+    /// Slice direction in the posed frame (need not be unit).
+    pub slice_dir: [f64; 3],
+    /// Minimum side wall T_wall (mm).
+    pub wall_mm: f64,
+    /// Minimum overlap between neighbouring layers T_overlap (mm), <= T_wall.
+    pub overlap_mm: f64,
+    /// Pixel size of the fill variables (mm).
+    pub pixel_mm: f64,
+    /// Dense loading to use (`--load`).
+    pub load: LoadKind,
+    /// Bolt profile for `--load bolts` (`--bolt`).
+    pub bolt: String,
+    /// Casting material profile for `--load cast` (`--cast`).
+    pub cast: String,
+    /// Output folder for design.json.
+    pub out: PathBuf,
+}
+
+impl DesignOptions {
+    /// The command's defaults for `model`, writing to `out`: 1/8 in plywood sliced along z, 6 mm
+    /// walls, 4 mm overlaps, 2 mm pixels, no loading (M8x40 bolts and cement when asked).
+    pub fn new(model: AnalyzeOptions, out: &Path) -> DesignOptions {
+        DesignOptions {
+            model,
+            material: "plywood-3mm".into(),
+            thickness_mm: None,
+            slice_dir: [0.0, 0.0, 1.0],
+            wall_mm: 6.0,
+            overlap_mm: 4.0,
+            pixel_mm: 2.0,
+            load: LoadKind::None,
+            bolt: "M8x40".into(),
+            cast: "cement".into(),
+            out: out.to_path_buf(),
+        }
+    }
+}
+
+/// One layer of the design, in its layer frame (mm).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct LayerDesign {
+    /// 0 = bottom of the stack.
+    pub index: usize,
+    /// The layer spans s in [s_mm[0], s_mm[1]] along the slice direction (mm).
+    pub s_mm: [f64; 2],
+    /// A_i: the section at the mid-plane.
+    pub outline: MultiPolygon,
+    /// C_i: where cutting keeps the object watertight.
+    pub region: MultiPolygon,
+    /// The cut-outs (closed contours inside C_i).
+    pub cutout: MultiPolygon,
+    /// What is left: A_i minus the cut-outs; each polygon is one piece of wood.
+    pub parts: MultiPolygon,
+    /// Loose islands removed with the cut-out (mm2).
+    pub removed_island_mm2: f64,
+    /// Mass of the layer's wood as cut (g).
+    pub mass_g: f64,
+    /// Holes the loading cut (bolt holes, the pour channel), already in `parts` (mm, layer frame).
+    #[serde(default)]
+    pub load_holes: MultiPolygon,
+    /// Cast material in this layer (mm, layer frame): where the pour fills.
+    #[serde(default)]
+    pub cast: MultiPolygon,
+}
+
+/// The slicing frame, so later stages can map layer coordinates to the posed world frame.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SliceFrame {
+    /// Slice direction n (unit, posed frame).
+    pub n: [f64; 3],
+    /// First layer axis u (unit, posed frame).
+    pub u: [f64; 3],
+    /// Second layer axis v (unit, posed frame).
+    pub v: [f64; 3],
+    /// Start of the stack along n (mm).
+    pub s0_mm: f64,
+    /// Layer thickness (mm).
+    pub thickness_mm: f64,
+}
+
+/// Everything later stages need, as written to `design.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DesignFile {
+    /// Format version.
+    pub version: u32,
+    /// Model name (the mesh file's stem).
+    pub name: String,
+    /// Mesh file as given.
+    pub mesh: String,
+    /// Material profile name.
+    pub material: String,
+    /// Material density (g/cm3).
+    pub density_g_cm3: f64,
+    /// Its standard deviation between sheets (g/cm3).
+    pub density_std_g_cm3: f64,
+    /// Fluid density (g/cm3).
+    pub fluid_density_g_cm3: f64,
+    /// Rotation from the model frame to the posed frame (row-major).
+    pub rotation: [[f64; 3]; 3],
+    /// Scale applied after unit conversion.
+    pub scale: f64,
+    /// Height of the posed model (mm).
+    pub posed_height_mm: f64,
+    /// Waterline above the lowest point (mm).
+    pub waterline_mm: f64,
+    /// Slicing frame.
+    pub frame: SliceFrame,
+    /// T_wall (mm).
+    pub wall_mm: f64,
+    /// T_overlap (mm).
+    pub overlap_mm: f64,
+    /// Pixel size (mm).
+    pub pixel_mm: f64,
+    /// Hydrostatics of the sliced object at the waterline.
+    pub hydrostatics: Hydrostatics,
+    /// Displaced volume of the input mesh itself, for comparison (mm3).
+    pub mesh_displaced_volume_mm3: f64,
+    /// The layers.
+    pub layers: Vec<LayerDesign>,
+    /// Bolts and cast material placed (none for hollowing only).
+    #[serde(default)]
+    pub load: LoadReport,
+    /// The report.
+    pub report: DesignReport,
+}
+
+/// Run the design; writes `OUT/design.json` atomically and returns its content.
+pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Result<DesignFile> {
+    let sheet = Catalog::new(None).sheet(&opts.material)?;
+    let t = opts.thickness_mm.unwrap_or(sheet.thickness_mm);
+    if !(t > 0.0 && t.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--thickness {t} must be a positive thickness in mm"
+        )));
+    }
+    crate::design::regions::validate_thicknesses(opts.wall_mm, opts.overlap_mm)?;
+    let rho = sheet.density_g_cm3;
+    let m = &opts.model;
+    let Some(w) = m.waterline else {
+        return Err(Error::Invalid("give --waterline (e.g. 40% or 35mm)".into()));
+    };
+    let loaded = mesh::load(path, m.units)?;
+    let posed = pose::pose(&loaded.mesh, &m.pose)?;
+    let h = w.resolve_mm(posed.height_mm());
+    timings.lap("load + pose");
+    let slices = slice::slice(
+        posed.mesh().vertices(),
+        posed.mesh().faces(),
+        opts.slice_dir,
+        t,
+    )?;
+    timings.lap("slice");
+    let (sv, sf) = slices.to_mesh()?;
+    let (stack, _) = Mesh::from_indexed(sv, sf, Path::new("<sliced object>"))?;
+    let hs = hydrostatics(&stack, h);
+    let mesh_hs = hydrostatics(posed.mesh(), h);
+    if hs.displaced_volume_mm3 <= 0.0 {
+        return Err(Error::Invalid(format!(
+            "--waterline {h:.3} mm leaves nothing of the sliced object under water"
+        )));
+    }
+    let target = Target {
+        mass_g: hs.displaced_volume_mm3 * m.fluid_density_g_cm3 / 1000.0,
+        center_xy_mm: [hs.center_of_buoyancy_mm[0], hs.center_of_buoyancy_mm[1]],
+        metacenter_z_mm: hs.metacenter_z_mm,
+    };
+    timings.lap("sliced hydrostatics");
+    let regions = Regions::new(&slices, opts.wall_mm, opts.overlap_mm)?;
+    timings.lap("watertight regions");
+    let grid = FillGrid::new(&slices, &regions, opts.pixel_mm, rho)?;
+    timings.lap("pixels");
+    let solid = solid_mass(&stack, rho);
+    let ctx = DesignContext {
+        path,
+        slices: &slices,
+        regions: &regions,
+        grid: &grid,
+        solid: PointMass {
+            mass_g: solid.mass_g,
+            centroid_mm: solid.center_of_gravity_mm,
+        },
+        target,
+        wood_density_g_cm3: rho,
+        thickness_mm: t,
+        wall_mm: opts.wall_mm,
+        overlap_mm: opts.overlap_mm,
+    };
+    let plan = plan_load(&ctx, opts)?;
+    timings.lap("LP");
+    let sol = plan.solution;
+    let cuts = cut_layers_with(&slices, &regions, &grid, &plan.removed, &plan.extra)?;
+    timings.lap("round + cut-outs");
+    // Mass properties of the object as cut, from the parts themselves.
+    let frame = slices.frame();
+    let mut total = MassSum::default();
+    let dense = plan.load.dense_mass();
+    total.add(dense.mass_g, dense.centroid_mm);
+    let mut layers = Vec::with_capacity(slices.len());
+    for (i, cut) in cuts.into_iter().enumerate() {
+        let (vol, c) = wood_of(&cut.parts, frame, slices.mid_mm(i), t);
+        let lm = vol * rho / 1000.0;
+        total.add(lm, c);
+        let span = slices.span_mm(i);
+        layers.push(LayerDesign {
+            index: i,
+            s_mm: span,
+            outline: slices.layer(i).clone(),
+            region: regions.cuttable(i).clone(),
+            cutout: cut.cutout,
+            parts: cut.parts,
+            removed_island_mm2: cut.removed_island_mm2,
+            mass_g: lm,
+            load_holes: plan
+                .extra
+                .get(i)
+                .map(|e| e.holes.clone())
+                .unwrap_or_default(),
+            cast: plan.cast.get(i).cloned().unwrap_or_default(),
+        });
+    }
+    let (mass, cg) = (total.mass_g, total.point().centroid_mm);
+    let report = DesignReport::new(&target, hs.center_of_buoyancy_mm, mass, cg, &sol);
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    let file = DesignFile {
+        version: DESIGN_VERSION,
+        name,
+        mesh: path.display().to_string(),
+        material: sheet.name.clone(),
+        density_g_cm3: rho,
+        density_std_g_cm3: sheet.density_std_g_cm3,
+        fluid_density_g_cm3: m.fluid_density_g_cm3,
+        rotation: posed.rotation(),
+        scale: posed.scale(),
+        posed_height_mm: posed.height_mm(),
+        waterline_mm: h,
+        frame: SliceFrame {
+            n: frame.n(),
+            u: frame.u(),
+            v: frame.v(),
+            s0_mm: slices.s0_mm(),
+            thickness_mm: t,
+        },
+        wall_mm: opts.wall_mm,
+        overlap_mm: opts.overlap_mm,
+        pixel_mm: opts.pixel_mm,
+        hydrostatics: hs,
+        mesh_displaced_volume_mm3: mesh_hs.displaced_volume_mm3,
+        layers,
+        load: plan.load,
+        report,
+    };
+    let json = serde_json::to_string(&file).map_err(|e| Error::Invalid(e.to_string()))?;
+    crate::util::fsutil::write_atomic(&opts.out.join("design.json"), json.as_bytes())?;
+    timings.lap("write design.json");
+    Ok(file)
+}
+
+/// Run the loading strategy `opts.load` asks for; `auto` takes the first feasible of none, bolts,
+/// cast. A request no strategy meets becomes an error explaining each.
+fn plan_load(ctx: &DesignContext, opts: &DesignOptions) -> Result<Plan> {
+    let catalog = Catalog::new(None);
+    let kinds: &[LoadKind] = match opts.load {
+        LoadKind::Auto => &[LoadKind::None, LoadKind::Bolts, LoadKind::Cast],
+        LoadKind::None => &[LoadKind::None],
+        LoadKind::Bolts => &[LoadKind::Bolts],
+        LoadKind::Cast => &[LoadKind::Cast],
+    };
+    let mut why: Vec<(LoadKind, Infeasible)> = Vec::new();
+    for &kind in kinds {
+        let got = match kind {
+            LoadKind::None | LoadKind::Auto => ctx.hollow_only()?,
+            LoadKind::Bolts => crate::design::bolts::plan(ctx, &catalog.bolt(&opts.bolt)?)?,
+            LoadKind::Cast => crate::design::cast::plan(ctx, &catalog.cast(&opts.cast)?)?,
+        };
+        match got {
+            Ok(plan) => return Ok(plan),
+            Err(w) => why.push((kind, w)),
+        }
+    }
+    let text: Vec<String> = why
+        .iter()
+        .map(|(kind, w)| {
+            let process = match kind {
+                LoadKind::Bolts => Process::Bolts,
+                LoadKind::Cast => Process::Cast,
+                _ => Process::Plywood,
+            };
+            let msg = explain(w, process);
+            if why.len() > 1 {
+                format!("with --load {}: {msg}", load_name(*kind))
+            } else {
+                msg
+            }
+        })
+        .collect();
+    Err(Error::Invalid(format!(
+        "{}: no design: {}",
+        ctx.path.display(),
+        text.join("; ")
+    )))
+}
+
+/// The command-line name of a load kind.
+pub fn load_name(kind: LoadKind) -> &'static str {
+    match kind {
+        LoadKind::None => "none",
+        LoadKind::Bolts => "bolts",
+        LoadKind::Cast => "cast",
+        LoadKind::Auto => "auto",
+    }
+}
+
+/// Volume (mm3) and centroid (mm, posed frame) of a layer's wood: `parts` in the layer frame, the
+/// layer's mid-plane at `s_mid_mm` along the slice direction, `t_mm` thick.
+pub fn wood_of(
+    parts: &[crate::util::geom2d::Polygon],
+    frame: &slice::Frame,
+    s_mid_mm: f64,
+    t_mm: f64,
+) -> (f64, [f64; 3]) {
+    let (mut vol, mut m) = (0.0, [0.0; 3]);
+    for part in parts {
+        for (k, ring) in std::iter::once(&part.outer).chain(&part.holes).enumerate() {
+            let (a, c) = ring_moments(ring);
+            // Outer rings count positive and holes negative whatever their stored orientation.
+            let a = if k == 0 { a.abs() } else { -a.abs() };
+            let dv = a * t_mm;
+            let p = frame.to_world(c, s_mid_mm);
+            vol += dv;
+            for q in 0..3 {
+                m[q] += dv * p[q];
+            }
+        }
+    }
+    (
+        vol,
+        if vol > 0.0 {
+            m.map(|x| x / vol)
+        } else {
+            [0.0; 3]
+        },
+    )
+}
+
+/// The report as printed by `design --json`: the design report plus the layer count.
+#[derive(Debug, Clone, Serialize)]
+pub struct DesignSummary {
+    /// Layers in the stack.
+    pub layers: usize,
+    /// Layers with a cut-out.
+    pub layers_cut: usize,
+    /// Waterline (mm).
+    pub waterline_mm: f64,
+    /// Displaced volume of the sliced object (mm3).
+    pub displaced_volume_mm3: f64,
+    /// Displaced volume of the input mesh (mm3).
+    pub mesh_displaced_volume_mm3: f64,
+    /// The design figures.
+    #[serde(flatten)]
+    pub report: DesignReport,
+    /// Which loading was used.
+    pub load: LoadKind,
+    /// The bolts placed.
+    pub bolts: BoltsSummary,
+    /// Casting material, when casting is used.
+    pub cast: Option<String>,
+    /// Volume of material to pour (mm3).
+    pub cast_volume_mm3: f64,
+    /// Mass of material to pour (g).
+    pub cast_mass_g: f64,
+    /// Iterations of the mold/casting loop (0 without casting).
+    pub mold_iterations: usize,
+}
+
+/// The bolts of a design, as printed by `design --json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct BoltsSummary {
+    /// Number of bolts placed.
+    pub count: usize,
+    /// Bolt profile name.
+    pub bolt: Option<String>,
+    /// How the placement was solved.
+    pub solver: Option<crate::design::load::BoltSolver>,
+    /// Total mass of the bolts (g).
+    pub mass_g: f64,
+    /// Every bolt: its layers and position.
+    pub positions: Vec<crate::design::load::BoltPlacement>,
+}
+
+impl DesignFile {
+    /// The summary printed by the command.
+    pub fn summary(&self) -> DesignSummary {
+        DesignSummary {
+            layers: self.layers.len(),
+            layers_cut: self.layers.iter().filter(|l| !l.cutout.is_empty()).count(),
+            waterline_mm: self.waterline_mm,
+            displaced_volume_mm3: self.hydrostatics.displaced_volume_mm3,
+            mesh_displaced_volume_mm3: self.mesh_displaced_volume_mm3,
+            report: self.report.clone(),
+            load: self.load.load,
+            bolts: BoltsSummary {
+                count: self.load.bolts.len(),
+                bolt: self.load.bolt.clone(),
+                solver: self.load.bolt_solver,
+                mass_g: self.load.bolts.iter().map(|b| b.mass_g).sum(),
+                positions: self.load.bolts.clone(),
+            },
+            cast: self.load.cast.clone(),
+            cast_volume_mm3: self.load.cast_volume_mm3,
+            cast_mass_g: self.load.cast_mass_g,
+            mold_iterations: self.load.mold_iterations,
+        }
+    }
+}
+
+impl DesignSummary {
+    /// Readable lines.
+    pub fn render(&self) -> String {
+        let mut s = format!(
+            "  {:<28} {} ({} with cut-outs)\n  {:<28} {:.3} mm; displaced {:.1} mm3 sliced vs {:.1} mm3 mesh\n",
+            "layers",
+            self.layers,
+            self.layers_cut,
+            "waterline",
+            self.waterline_mm,
+            self.displaced_volume_mm3,
+            self.mesh_displaced_volume_mm3
+        );
+        match self.load {
+            LoadKind::Bolts => {
+                s += &format!(
+                    "  {:<28} {} x {} ({:.1} g, {})\n",
+                    "bolts",
+                    self.bolts.count,
+                    self.bolts.bolt.as_deref().unwrap_or("?"),
+                    self.bolts.mass_g,
+                    match self.bolts.solver {
+                        Some(crate::design::load::BoltSolver::Milp) => "exact MILP",
+                        Some(crate::design::load::BoltSolver::MilpNodeLimit) => {
+                            "MILP, best within its node budget"
+                        }
+                        _ => "LP relaxation rounded at 0.5",
+                    }
+                );
+            }
+            LoadKind::Cast => {
+                s += &format!(
+                    "  {:<28} {:.1} cm3 of {} = {:.1} g to pour; mold converged in {} iterations\n",
+                    "casting",
+                    self.cast_volume_mm3 / 1000.0,
+                    self.cast.as_deref().unwrap_or("?"),
+                    self.cast_mass_g,
+                    self.mold_iterations
+                );
+            }
+            _ => {}
+        }
+        s += &self.report.render();
+        s
+    }
+}

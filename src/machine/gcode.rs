@@ -1,0 +1,800 @@
+//! GRBL 1.1 laser G-code from a [`Job`] sheet, plus the motion-time model shared with the simulator.
+//!
+//! Guarantees of [`write_sheet`]: header `G21 G90 G17 G94`, `M5 S0`, the machine's power mode and
+//! air assist; parts ordered deepest `nest_depth` first, then nearest neighbour; per part engrave,
+//! score, every inner contour (all passes), then the outer contour (all passes); G0 travel (laser off
+//! in laser mode); S scaled to the machine's `$30`; feeds in mm/min; every line at most 80
+//! characters; no `$` setting writes (the required settings are stated in a comment); footer
+//! `M9 M5 S0`, `G0 X0 Y0`, `M2`; every move inside the bed, else an error naming sheet, part and point.
+//! Kerf is not applied here: the layout stage offsets paths.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::layout::job::{Job, JobPart, Operation, Polyline, Sheet};
+use crate::machine::Machine;
+use crate::profiles::{Catalog, LaserPass, LaserSettings};
+use crate::{Error, Result};
+
+/// GRBL's default junction deviation `$11` (mm), used by the time model.
+pub const JUNCTION_DEVIATION_MM: f64 = 0.01;
+
+/// Longest line the writer emits (characters); GRBL's line buffer holds 80.
+pub const MAX_LINE_CHARS: usize = 80;
+
+/// Speed (mm/s) at which the planner may pass from direction `prev` to direction `next` (unit
+/// vectors), GRBL's junction-deviation rule; infinite for a straight continuation.
+pub fn junction_speed_mm_s(prev: [f64; 2], next: [f64; 2], accel_mm_s2: f64) -> f64 {
+    // GRBL's convention: cos of the angle between the reversed previous direction and the next one.
+    let cos = -(prev[0] * next[0] + prev[1] * next[1]);
+    if cos > 0.999_999 {
+        return 0.0;
+    }
+    if cos < -0.999_999 {
+        return f64::INFINITY;
+    }
+    let sin_half = (0.5 * (1.0 - cos)).sqrt();
+    (accel_mm_s2 * JUNCTION_DEVIATION_MM * sin_half / (1.0 - sin_half)).sqrt()
+}
+
+/// One block for the planner: length (mm), nominal speed (mm/s) and the junction limit (mm/s) at its entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanBlock {
+    /// Block length (mm).
+    pub length_mm: f64,
+    /// Programmed speed (mm/s).
+    pub nominal_mm_s: f64,
+    /// Maximum entry speed from the junction with the previous block (mm/s).
+    pub max_entry_mm_s: f64,
+}
+
+/// Entry and exit speeds (mm/s) of every block, starting at `v_start_mm_s` and ending at rest, by
+/// GRBL's backward and forward passes.
+pub fn plan_speeds(blocks: &[PlanBlock], v_start_mm_s: f64, accel_mm_s2: f64) -> Vec<(f64, f64)> {
+    let n = blocks.len();
+    let mut entry: Vec<f64> = blocks
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let prev_nominal = if i == 0 {
+                f64::INFINITY
+            } else {
+                blocks[i - 1].nominal_mm_s
+            };
+            b.max_entry_mm_s.min(b.nominal_mm_s).min(prev_nominal)
+        })
+        .collect();
+    if n > 0 {
+        entry[0] = v_start_mm_s.min(blocks[0].nominal_mm_s);
+    }
+    // Backward: each block must be able to decelerate to the next block's entry (rest at the end).
+    let mut next_entry = 0.0_f64;
+    for i in (0..n).rev() {
+        let reach = (next_entry * next_entry + 2.0 * accel_mm_s2 * blocks[i].length_mm).sqrt();
+        if i > 0 {
+            entry[i] = entry[i].min(reach);
+        }
+        next_entry = entry[i];
+    }
+    // Forward: each block can only accelerate so much from its entry.
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let reach = (entry[i] * entry[i] + 2.0 * accel_mm_s2 * blocks[i].length_mm).sqrt();
+        let exit = if i + 1 < n {
+            entry[i + 1].min(reach)
+        } else {
+            0.0
+        };
+        if i + 1 < n {
+            entry[i + 1] = exit;
+        }
+        out.push((entry[i], exit));
+    }
+    out
+}
+
+/// Time (s) of a trapezoidal move of `len_mm` from `v0` through at most `vn` to `v1` (mm/s).
+pub fn block_time_s(len_mm: f64, v0: f64, vn: f64, v1: f64, accel_mm_s2: f64) -> f64 {
+    if len_mm <= 0.0 || vn <= 0.0 {
+        return 0.0;
+    }
+    let a = accel_mm_s2;
+    let d_acc = ((vn * vn - v0 * v0) / (2.0 * a)).max(0.0);
+    let d_dec = ((vn * vn - v1 * v1) / (2.0 * a)).max(0.0);
+    if d_acc + d_dec <= len_mm {
+        (vn - v0).max(0.0) / a + (vn - v1).max(0.0) / a + (len_mm - d_acc - d_dec) / vn
+    } else {
+        let vp = ((2.0 * a * len_mm + v0 * v0 + v1 * v1) / 2.0)
+            .sqrt()
+            .max(v0.max(v1));
+        (vp - v0) / a + (vp - v1) / a
+    }
+}
+
+/// A straight move for the time estimate (mm, mm/min).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Move {
+    /// Start (mm).
+    pub from: [f64; 2],
+    /// End (mm).
+    pub to: [f64; 2],
+    /// Feed (mm/min).
+    pub feed_mm_min: f64,
+}
+
+/// Planner blocks for a chain of moves (zero-length moves dropped), with junction limits.
+pub fn plan_blocks(moves: &[Move], accel_mm_s2: f64) -> Vec<PlanBlock> {
+    let mut out = Vec::with_capacity(moves.len());
+    let mut prev_dir: Option<[f64; 2]> = None;
+    for m in moves {
+        let d = [m.to[0] - m.from[0], m.to[1] - m.from[1]];
+        let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        if len < 1e-9 {
+            continue;
+        }
+        let dir = [d[0] / len, d[1] / len];
+        let max_entry = match prev_dir {
+            Some(p) => junction_speed_mm_s(p, dir, accel_mm_s2),
+            None => 0.0,
+        };
+        out.push(PlanBlock {
+            length_mm: len,
+            nominal_mm_s: m.feed_mm_min / 60.0,
+            max_entry_mm_s: max_entry,
+        });
+        prev_dir = Some(dir);
+    }
+    out
+}
+
+/// Estimated time (s) to run `moves` from rest to rest with acceleration `accel_mm_s2`.
+pub fn estimate_time_s(moves: &[Move], accel_mm_s2: f64) -> f64 {
+    let blocks = plan_blocks(moves, accel_mm_s2);
+    let speeds = plan_speeds(&blocks, 0.0, accel_mm_s2);
+    blocks
+        .iter()
+        .zip(&speeds)
+        .map(|(b, &(v0, v1))| block_time_s(b.length_mm, v0, b.nominal_mm_s, v1, accel_mm_s2))
+        .sum()
+}
+
+/// The G-code of one sheet and what it will take.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SheetGcode {
+    /// 1-based sheet number.
+    pub sheet_index: usize,
+    /// The program text (lines end in `\n`).
+    pub text: String,
+    /// Estimated run time (s) from feeds and acceleration.
+    pub estimated_time_s: f64,
+    /// Length cut or marked with the laser on (mm), all passes.
+    pub laser_length_mm: f64,
+    /// Length of G0 travel (mm).
+    pub travel_length_mm: f64,
+}
+
+/// `h:mm:ss` for a duration in seconds.
+pub fn format_duration(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    format!("{}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
+}
+
+/// Format a coordinate (mm) with 3 decimals, trailing zeros trimmed.
+fn num(v: f64) -> String {
+    let mut s = format!("{v:.3}");
+    while s.contains('.') && (s.ends_with('0') || s.ends_with('.')) {
+        s.pop();
+    }
+    if s == "-0" {
+        s = "0".into();
+    }
+    s
+}
+
+/// Printable ASCII only, at most `max` characters, so comments never break a line.
+fn clean(text: &str, max: usize) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_ascii_graphic() || c == ' ' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .filter(|&c| c != '(' && c != ')')
+        .take(max)
+        .collect()
+}
+
+/// Mutable state while emitting one program.
+struct Emitter<'a> {
+    machine: &'a Machine,
+    lines: Vec<String>,
+    pos: [f64; 2],
+    feed: Option<f64>,
+    power: Option<i64>,
+    moves: Vec<Move>,
+    laser_mm: f64,
+    travel_mm: f64,
+    context: String,
+}
+
+impl Emitter<'_> {
+    fn check(&self, p: [f64; 2], part: &str, op: Operation) -> Result<()> {
+        let b = self.machine.bed_bounds_mm();
+        let eps = 1e-6;
+        if p[0] < b[0] - eps || p[1] < b[1] - eps || p[0] > b[2] + eps || p[1] > b[3] + eps {
+            return Err(Error::Invalid(format!(
+                "{}, part {part}, {}: point ({}, {}) mm lies outside the bed of machine '{}' \
+                 (x {}..{}, y {}..{} mm); use a smaller sheet or another machine",
+                self.context,
+                op.name(),
+                num(p[0]),
+                num(p[1]),
+                self.machine.name,
+                num(b[0]),
+                num(b[2]),
+                num(b[1]),
+                num(b[3])
+            )));
+        }
+        Ok(())
+    }
+
+    fn travel(&mut self, to: [f64; 2]) {
+        if (to[0] - self.pos[0]).abs() < 5e-4 && (to[1] - self.pos[1]).abs() < 5e-4 {
+            return;
+        }
+        self.lines
+            .push(format!("G0 X{} Y{}", num(to[0]), num(to[1])));
+        self.moves.push(Move {
+            from: self.pos,
+            to,
+            feed_mm_min: self.machine.travel_feed_mm_min,
+        });
+        self.travel_mm += dist(self.pos, to);
+        self.pos = to;
+    }
+
+    fn cut(&mut self, to: [f64; 2], pass: &LaserPass) {
+        let s = (pass.power_pct / 100.0 * self.machine.s_max).round() as i64;
+        let feed = pass.speed_mm_min.min(self.machine.max_feed_mm_min);
+        let mut line = format!("G1 X{} Y{}", num(to[0]), num(to[1]));
+        if self.feed != Some(feed) {
+            line += &format!(" F{}", num(feed));
+            self.feed = Some(feed);
+        }
+        if self.power != Some(s) {
+            line += &format!(" S{s}");
+            self.power = Some(s);
+        }
+        self.lines.push(line);
+        self.moves.push(Move {
+            from: self.pos,
+            to,
+            feed_mm_min: feed,
+        });
+        self.laser_mm += dist(self.pos, to);
+        self.pos = to;
+    }
+
+    /// All passes of one path, already in machine coordinates and rotated/reversed for entry.
+    fn path(&mut self, pts: &[[f64; 2]], closed: bool, pass: &LaserPass) {
+        if pts.is_empty() {
+            return;
+        }
+        self.travel(pts[0]);
+        let mut forward = true;
+        for _ in 0..pass.passes {
+            if closed {
+                for &p in pts[1..].iter().chain(std::iter::once(&pts[0])) {
+                    self.cut(p, pass);
+                }
+            } else {
+                // Open paths go back and forth, so a second pass needs no travel.
+                let seq: Vec<[f64; 2]> = if forward {
+                    pts[1..].to_vec()
+                } else {
+                    pts[..pts.len() - 1].iter().rev().copied().collect()
+                };
+                for p in seq {
+                    self.cut(p, pass);
+                }
+                forward = !forward;
+            }
+        }
+    }
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+}
+
+/// The best entry into `p` from `from`: (distance, vertex index, reversed). Closed paths may start
+/// at any vertex; open ones at either end.
+fn best_entry(p: &Polyline, off: [f64; 2], from: [f64; 2]) -> (f64, usize, bool) {
+    let m = |q: [f64; 2]| [q[0] + off[0], q[1] + off[1]];
+    if p.points.is_empty() {
+        return (f64::INFINITY, 0, false);
+    }
+    if p.closed {
+        let mut best = (f64::INFINITY, 0, false);
+        for (i, &q) in p.points.iter().enumerate() {
+            let d = dist(from, m(q));
+            if d < best.0 {
+                best = (d, i, false);
+            }
+        }
+        best
+    } else {
+        let d0 = dist(from, m(p.points[0]));
+        let d1 = dist(from, m(*p.points.last().unwrap()));
+        if d1 < d0 {
+            (d1, p.points.len() - 1, true)
+        } else {
+            (d0, 0, false)
+        }
+    }
+}
+
+/// The points of `p` in machine coordinates, starting at the chosen entry.
+fn oriented(p: &Polyline, off: [f64; 2], start: usize, reversed: bool) -> Vec<[f64; 2]> {
+    let m = |q: &[f64; 2]| [q[0] + off[0], q[1] + off[1]];
+    if p.closed {
+        p.points[start..]
+            .iter()
+            .chain(&p.points[..start])
+            .map(m)
+            .collect()
+    } else if reversed {
+        p.points.iter().rev().map(m).collect()
+    } else {
+        p.points.iter().map(m).collect()
+    }
+}
+
+fn settings_for(op: Operation, laser: &LaserSettings) -> LaserPass {
+    match op {
+        Operation::Engrave => laser.engrave,
+        Operation::Score => laser.score,
+        Operation::InnerCut | Operation::OuterCut => laser.cut,
+    }
+}
+
+/// Distance from `from` to the nearest entry of `part`'s first operation that has paths.
+fn part_entry_distance(part: &JobPart, off: [f64; 2], from: [f64; 2]) -> f64 {
+    for op in Operation::ORDER {
+        let paths = part.paths(op);
+        if !paths.is_empty() {
+            return paths
+                .iter()
+                .map(|p| best_entry(p, off, from).0)
+                .fold(f64::INFINITY, f64::min);
+        }
+    }
+    f64::INFINITY
+}
+
+/// Write the G-code of one sheet of job `job_name` (material `material`, `sheet_count` sheets in
+/// all) for `machine` with `laser` settings.
+pub fn write_sheet(
+    job_name: &str,
+    material: &str,
+    sheet: &Sheet,
+    sheet_count: usize,
+    machine: &Machine,
+    laser: &LaserSettings,
+) -> Result<SheetGcode> {
+    let off = machine.sheet_offset_mm(sheet.width_mm, sheet.height_mm);
+    let mut e = Emitter {
+        machine,
+        lines: Vec::new(),
+        pos: [0.0, 0.0],
+        feed: None,
+        power: None,
+        moves: Vec::new(),
+        laser_mm: 0.0,
+        travel_mm: 0.0,
+        context: format!("sheet {}", sheet.index),
+    };
+    // Deeper parts first (part-in-part), then nearest neighbour within a depth.
+    let mut remaining: Vec<&JobPart> = sheet.parts.iter().collect();
+    remaining.sort_by(|a, b| b.nest_depth.cmp(&a.nest_depth).then(a.id.cmp(&b.id)));
+    while !remaining.is_empty() {
+        let depth = remaining[0].nest_depth;
+        let (k, _) = remaining
+            .iter()
+            .enumerate()
+            .take_while(|(_, p)| p.nest_depth == depth)
+            .map(|(i, p)| (i, part_entry_distance(p, off, e.pos)))
+            .fold(
+                (0, f64::INFINITY),
+                |best, c| if c.1 < best.1 { c } else { best },
+            );
+        let part = remaining.remove(k);
+        for op in Operation::ORDER {
+            let pass = settings_for(op, laser);
+            let mut todo: Vec<&Polyline> = part
+                .paths(op)
+                .iter()
+                .filter(|p| p.points.len() >= 2)
+                .collect();
+            while !todo.is_empty() {
+                let (i, (_, start, rev)) = todo
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| (i, best_entry(p, off, e.pos)))
+                    .fold((0, (f64::INFINITY, 0, false)), |best, c| {
+                        if c.1.0 < best.1.0 { c } else { best }
+                    });
+                let p = todo.remove(i);
+                let pts = oriented(p, off, start, rev);
+                for &q in &pts {
+                    e.check(q, &part.id, op)?;
+                }
+                e.path(&pts, p.closed, &pass);
+            }
+        }
+    }
+    let body_end = e.pos;
+    let estimated = estimate_time_s(&e.moves, machine.acceleration_mm_s2)
+        + estimate_time_s(
+            &[Move {
+                from: body_end,
+                to: [0.0, 0.0],
+                feed_mm_min: machine.travel_feed_mm_min,
+            }],
+            machine.acceleration_mm_s2,
+        );
+
+    let mut text = String::new();
+    let mut push = |s: &str| {
+        debug_assert!(s.len() <= MAX_LINE_CHARS, "line too long: {s}");
+        text.push_str(s);
+        text.push('\n');
+    };
+    push(&format!("; buoyant job {}", clean(job_name, 60)));
+    push(&format!(
+        "; sheet {} of {sheet_count}, material {}",
+        sheet.index,
+        clean(material, 40)
+    ));
+    push(&format!("; machine {}", clean(&machine.name, 60)));
+    push(&format!(
+        "; requires GRBL settings $32={} (laser mode), $30={} (S max)",
+        u8::from(machine.laser_mode_required),
+        num(machine.s_max)
+    ));
+    push(&format!(
+        "; G0 runs at $110/$111 = {} mm/min; paths as given (kerf by layout)",
+        num(machine.travel_feed_mm_min)
+    ));
+    let mut est = String::new();
+    let _ = write!(
+        est,
+        "; estimated time {} ({} s), laser {} mm, travel {} mm",
+        format_duration(estimated),
+        estimated.round(),
+        e.laser_mm.round(),
+        e.travel_mm.round()
+    );
+    push(&est);
+    push("G21 G90 G17 G94");
+    push("M5 S0");
+    push(&format!("{} S0", machine.power_mode.word()));
+    if let Some(a) = &machine.air_assist {
+        push(a.on.trim());
+    }
+    for l in &e.lines {
+        push(l);
+    }
+    match &machine.air_assist {
+        Some(a) if a.off.trim() != "M9" => {
+            push(a.off.trim());
+            push("M9 M5 S0");
+        }
+        _ => push("M9 M5 S0"),
+    }
+    push("G0 X0 Y0");
+    push("M2");
+    Ok(SheetGcode {
+        sheet_index: sheet.index,
+        text,
+        estimated_time_s: estimated,
+        laser_length_mm: e.laser_mm,
+        travel_length_mm: e.travel_mm + dist(body_end, [0.0, 0.0]),
+    })
+}
+
+/// G-code for every sheet of `job` on `machine`, with laser settings from the job's material in `catalog`.
+pub fn write_job(job: &Job, machine: &Machine, catalog: &Catalog) -> Result<Vec<SheetGcode>> {
+    let material = catalog.sheet(&job.material)?;
+    let laser = machine.laser_settings(&material)?;
+    job.sheets
+        .iter()
+        .map(|s| {
+            write_sheet(
+                &job.name,
+                &job.material,
+                s,
+                job.sheets.len(),
+                machine,
+                &laser,
+            )
+        })
+        .collect()
+}
+
+/// The file name of sheet `index` of `count`: `out` itself for a single sheet, else `out` with
+/// `-sheet-NN` (two digits at least, as the SVG, DXF and PNG files) before the extension.
+pub fn sheet_path(out: &Path, index: usize, count: usize) -> PathBuf {
+    if count <= 1 {
+        return out.to_path_buf();
+    }
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = out
+        .extension()
+        .map(|s| format!(".{}", s.to_string_lossy()))
+        .unwrap_or_default();
+    out.with_file_name(format!("{stem}-sheet-{index:02}{ext}"))
+}
+
+/// Read a job saved as JSON (`serde_json` of [`Job`]).
+pub fn read_job_json(path: &Path) -> Result<Job> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    serde_json::from_str(&text).map_err(|e| {
+        Error::Invalid(format!(
+            "{} (line {}, column {}): not a buoyant job: {e}",
+            path.display(),
+            e.line(),
+            e.column()
+        ))
+    })
+}
+
+/// Write one G-code file per sheet of `job` (atomically) and return the paths with their programs.
+pub fn write_job_files(
+    job: &Job,
+    machine: &Machine,
+    catalog: &Catalog,
+    out: &Path,
+) -> Result<Vec<(PathBuf, SheetGcode)>> {
+    let n = job.sheets.len();
+    write_programs(job, machine, catalog, |i| sheet_path(out, i, n))
+}
+
+/// Write one G-code file per sheet of `job` into `dir` (atomically), named like the sheet's SVG,
+/// DXF and PNG files: `<job name>-sheet-NN.gcode`, even for a single sheet.
+pub fn write_sheet_files(
+    job: &Job,
+    machine: &Machine,
+    catalog: &Catalog,
+    dir: &Path,
+) -> Result<Vec<(PathBuf, SheetGcode)>> {
+    write_programs(job, machine, catalog, |i| {
+        dir.join(format!("{}-sheet-{i:02}.gcode", job.name))
+    })
+}
+
+/// Writes the programs of every sheet, sheet `i` (1-based) to `path_of(i)`.
+fn write_programs(
+    job: &Job,
+    machine: &Machine,
+    catalog: &Catalog,
+    path_of: impl Fn(usize) -> PathBuf,
+) -> Result<Vec<(PathBuf, SheetGcode)>> {
+    let programs = write_job(job, machine, catalog)?;
+    let mut written = Vec::with_capacity(programs.len());
+    for (i, g) in programs.into_iter().enumerate() {
+        let path = path_of(i + 1);
+        crate::util::fsutil::write_atomic(&path, g.text.as_bytes())?;
+        written.push((path, g));
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::machine::MachineCatalog;
+
+    fn square(x: f64, y: f64, s: f64) -> Polyline {
+        Polyline {
+            points: vec![[x, y], [x + s, y], [x + s, y + s], [x, y + s]],
+            closed: true,
+        }
+    }
+
+    fn part(id: &str, depth: u32, x: f64, y: f64) -> JobPart {
+        JobPart {
+            id: id.into(),
+            nest_depth: depth,
+            engrave: vec![Polyline {
+                points: vec![[x + 2.0, y + 2.0], [x + 4.0, y + 2.0]],
+                closed: false,
+            }],
+            score: vec![],
+            inner: vec![square(x + 5.0, y + 5.0, 2.0)],
+            outer: vec![square(x, y, 20.0)],
+        }
+    }
+
+    fn sheet(parts: Vec<JobPart>) -> Sheet {
+        Sheet {
+            index: 1,
+            width_mm: 300.0,
+            height_mm: 200.0,
+            parts,
+        }
+    }
+
+    fn laser() -> LaserSettings {
+        Catalog::new(None).sheet("plywood-3mm").unwrap().laser["diode"]
+    }
+
+    fn machine(name: &str) -> Machine {
+        MachineCatalog::new(None).get(name).unwrap()
+    }
+
+    #[test]
+    fn header_footer_and_line_rules() {
+        let m = machine("generic-grbl-diode");
+        let g = write_sheet(
+            "t",
+            "plywood-3mm",
+            &sheet(vec![part("A", 0, 10.0, 10.0)]),
+            1,
+            &m,
+            &laser(),
+        )
+        .unwrap();
+        let lines: Vec<&str> = g.text.lines().collect();
+        let first_code = lines.iter().position(|l| !l.starts_with(';')).unwrap();
+        assert_eq!(
+            &lines[first_code..first_code + 4],
+            ["G21 G90 G17 G94", "M5 S0", "M4 S0", "M8"]
+        );
+        assert_eq!(&lines[lines.len() - 3..], ["M9 M5 S0", "G0 X0 Y0", "M2"]);
+        assert!(lines.iter().all(|l| l.len() <= MAX_LINE_CHARS));
+        assert!(lines.iter().all(|l| !l.starts_with('$')));
+        assert!(g.text.contains("$30=1000"));
+        // Diode cut: 100 % of S1000 at 250 mm/min; engrave 40 %.
+        assert!(g.text.contains("F250 S1000"), "{}", g.text);
+        assert!(g.text.contains("S400"));
+        assert!(g.estimated_time_s > 0.0);
+        assert!(g.text.contains("; estimated time"));
+    }
+
+    #[test]
+    fn operation_order_and_all_passes() {
+        let m = machine("generic-grbl-diode");
+        let l = laser();
+        let g = write_sheet("t", "p", &sheet(vec![part("A", 0, 10.0, 10.0)]), 1, &m, &l).unwrap();
+        let cut_s = format!("S{}", (l.cut.power_pct / 100.0 * m.s_max).round());
+        let engrave_at = g.text.find("S400").unwrap();
+        let cut_at = g.text.find(&cut_s).unwrap();
+        assert!(engrave_at < cut_at);
+        // Inner square (x 15..17) is cut, all passes, before the outer square (x 10..30).
+        let inner_last = g.text.rfind("X17 Y17").unwrap();
+        let outer_first = g.text.find("X30 Y10").unwrap();
+        assert!(inner_last < outer_first);
+        // Each closed square edge count: 4 segments per pass.
+        let outer_hits = g.text.matches("G1 X30 Y30").count();
+        assert_eq!(outer_hits as u32, l.cut.passes);
+    }
+
+    #[test]
+    fn deeper_parts_first_then_nearest() {
+        let m = machine("generic-grbl-diode");
+        let parts = vec![
+            part("far", 0, 260.0, 175.0),
+            part("inside", 1, 100.0, 100.0),
+            part("near", 0, 5.0, 5.0),
+        ];
+        let g = write_sheet("t", "p", &sheet(parts), 1, &m, &laser()).unwrap();
+        let inside = g.text.find("X120 Y100").unwrap();
+        let near = g.text.find("X25 Y5").unwrap();
+        let far = g.text.find("X280 Y175").unwrap();
+        assert!(inside < near && near < far, "order wrong");
+    }
+
+    #[test]
+    fn nearest_neighbour_travel_shorter_than_given_order() {
+        let m = machine("generic-grbl-diode");
+        // A zig-zag given order: far, near, far, near.
+        let xs = [250.0, 10.0, 220.0, 40.0, 190.0, 70.0];
+        let parts: Vec<JobPart> = xs
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| part(&format!("P{i}"), 0, x, 20.0))
+            .collect();
+        let g = write_sheet("t", "p", &sheet(parts), 1, &m, &laser()).unwrap();
+        // Given order would travel > 900 mm between parts; NN sweeps left to right.
+        assert!(g.travel_length_mm < 600.0, "travel {}", g.travel_length_mm);
+    }
+
+    #[test]
+    fn outside_bed_is_a_clear_error() {
+        let m = machine("k40-grbl");
+        let s = Sheet {
+            index: 2,
+            width_mm: 600.0,
+            height_mm: 300.0,
+            parts: vec![part("B", 0, 400.0, 10.0)],
+        };
+        let e = write_sheet("t", "p", &s, 2, &m, &laser())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("sheet 2") && e.contains("part B") && e.contains("outside the bed"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn upper_left_origin_maps_to_negative_y() {
+        let m = machine("k40-grbl");
+        let s = Sheet {
+            index: 1,
+            width_mm: 300.0,
+            height_mm: 200.0,
+            parts: vec![part("A", 0, 10.0, 10.0)],
+        };
+        let g = write_sheet("t", "p", &s, 1, &m, &laser()).unwrap();
+        // Sheet y 10 -> machine y 10 - 200.
+        assert!(g.text.contains("X30 Y-190"), "{}", g.text);
+    }
+
+    #[test]
+    fn time_model_closed_forms() {
+        // A long straight move: cruise dominates; 100 mm at 60 mm/s with a=1000: ramps 0.06 s each.
+        let t = estimate_time_s(
+            &[Move {
+                from: [0.0, 0.0],
+                to: [100.0, 0.0],
+                feed_mm_min: 3600.0,
+            }],
+            1000.0,
+        );
+        let exact = 2.0 * 0.06 + (100.0 - 2.0 * 1.8) / 60.0;
+        assert!((t - exact).abs() < 1e-9, "{t} vs {exact}");
+        // Collinear split moves take the same time as one move.
+        let split: Vec<Move> = (0..10)
+            .map(|i| Move {
+                from: [i as f64 * 10.0, 0.0],
+                to: [(i + 1) as f64 * 10.0, 0.0],
+                feed_mm_min: 3600.0,
+            })
+            .collect();
+        assert!((estimate_time_s(&split, 1000.0) - exact).abs() < 1e-6);
+        // A reversal stops at the junction: two separate ramps.
+        let back = [
+            Move {
+                from: [0.0, 0.0],
+                to: [100.0, 0.0],
+                feed_mm_min: 3600.0,
+            },
+            Move {
+                from: [100.0, 0.0],
+                to: [0.0, 0.0],
+                feed_mm_min: 3600.0,
+            },
+        ];
+        assert!((estimate_time_s(&back, 1000.0) - 2.0 * exact).abs() < 1e-6);
+    }
+
+    #[test]
+    fn sheet_paths_for_many_sheets() {
+        assert_eq!(
+            sheet_path(Path::new("a/job.gcode"), 1, 1),
+            PathBuf::from("a/job.gcode")
+        );
+        assert_eq!(
+            sheet_path(Path::new("a/job.gcode"), 2, 3),
+            PathBuf::from("a/job-sheet-02.gcode")
+        );
+    }
+}

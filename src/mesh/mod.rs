@@ -1,0 +1,851 @@
+//! Closed triangle meshes: reading STL (binary and ASCII) and OBJ, welding, and validation.
+//!
+//! A [`Mesh`] is guaranteed to be an indexed, closed, consistently oriented 2-manifold with outward
+//! normals (every edge shared by exactly two faces in opposite directions), with finite
+//! coordinates in millimetres and no face repeating a vertex. Several shells are allowed; a shell
+//! nested inside another one is oriented inward (a sealed void).
+//!
+//! In: a file (`.stl`, `.obj`) in some unit. Out: a [`Mesh`] in millimetres, and with [`pose`] a
+//! [`pose::PosedMesh`] (turned so the requested direction points up, lowest point at z = 0).
+//! Owns: reading, welding, validation and orientation of shells, the pose, and the primitive
+//! shapes ([`shapes`]) tests and benchmarks build from.
+
+pub mod pose;
+pub mod shapes;
+
+use std::io::Cursor;
+use std::path::Path;
+use std::str::FromStr;
+
+use rayon::prelude::*;
+use rustc_hash::FxHashMap;
+
+use crate::util::dsu::Dsu;
+use crate::{Error, Result};
+
+/// Length unit of the numbers in a mesh file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Units {
+    /// Millimetres (the default).
+    #[default]
+    Mm,
+    /// Centimetres.
+    Cm,
+    /// Metres.
+    M,
+    /// Inches.
+    In,
+}
+
+impl Units {
+    /// Millimetres per file unit.
+    pub fn mm_per_unit(self) -> f64 {
+        match self {
+            Units::Mm => 1.0,
+            Units::Cm => 10.0,
+            Units::M => 1000.0,
+            Units::In => 25.4,
+        }
+    }
+}
+
+impl FromStr for Units {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "mm" => Ok(Units::Mm),
+            "cm" => Ok(Units::Cm),
+            "m" => Ok(Units::M),
+            "in" | "inch" => Ok(Units::In),
+            other => Err(Error::Invalid(format!(
+                "--units '{other}' is not a unit; use mm, cm, m or in"
+            ))),
+        }
+    }
+}
+
+/// A closed, oriented, manifold triangle mesh in millimetres (see the module doc for guarantees).
+#[derive(Debug, Clone)]
+pub struct Mesh {
+    vertices: Vec<[f64; 3]>,
+    faces: Vec<[u32; 3]>,
+    /// For face f and local edge k (from `faces[f][k]` to `faces[f][(k+1)%3]`), the face across it.
+    neighbors: Vec<[u32; 3]>,
+    shell_of_face: Vec<u32>,
+    shells: usize,
+}
+
+/// A mesh read from a file, with what the reader had to say about it.
+#[derive(Debug, Clone)]
+pub struct LoadedMesh {
+    /// The validated mesh (mm).
+    pub mesh: Mesh,
+    /// Triangles in the file.
+    pub triangles_read: usize,
+    /// Human-readable warnings (degenerate faces dropped, shells flipped, ...).
+    pub warnings: Vec<String>,
+}
+
+impl Mesh {
+    /// Vertex positions (mm).
+    pub fn vertices(&self) -> &[[f64; 3]] {
+        &self.vertices
+    }
+
+    /// Triangles as vertex indices, counter-clockwise seen from outside.
+    pub fn faces(&self) -> &[[u32; 3]] {
+        &self.faces
+    }
+
+    /// For each face and local edge k (vertex k to vertex k+1), the neighbouring face across it.
+    pub fn neighbors(&self) -> &[[u32; 3]] {
+        &self.neighbors
+    }
+
+    /// Number of closed shells (edge-connected components).
+    pub fn shell_count(&self) -> usize {
+        self.shells
+    }
+
+    /// Shell index of every face.
+    pub fn shell_of_face(&self) -> &[u32] {
+        &self.shell_of_face
+    }
+
+    /// The three corner positions of face `f` (mm).
+    pub fn triangle(&self, f: usize) -> [[f64; 3]; 3] {
+        let [a, b, c] = self.faces[f];
+        [
+            self.vertices[a as usize],
+            self.vertices[b as usize],
+            self.vertices[c as usize],
+        ]
+    }
+
+    /// Axis-aligned bounds `(min, max)` (mm).
+    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        bounds_of(&self.vertices)
+    }
+
+    /// Enclosed volume (mm3) and its centroid (mm): sealed voids subtract.
+    pub fn volume_and_centroid(&self) -> (f64, [f64; 3]) {
+        let (lo, hi) = self.bounds();
+        let o = [
+            0.5 * (lo[0] + hi[0]),
+            0.5 * (lo[1] + hi[1]),
+            0.5 * (lo[2] + hi[2]),
+        ];
+        let (v, m) = self
+            .faces
+            .par_iter()
+            .map(|f| {
+                let t = [
+                    sub(self.vertices[f[0] as usize], o),
+                    sub(self.vertices[f[1] as usize], o),
+                    sub(self.vertices[f[2] as usize], o),
+                ];
+                let v = det3(t[0], t[1], t[2]) / 6.0;
+                let s = add(add(t[0], t[1]), t[2]);
+                (v, [v * s[0] / 4.0, v * s[1] / 4.0, v * s[2] / 4.0])
+            })
+            .reduce(|| (0.0, [0.0; 3]), |a, b| (a.0 + b.0, add(a.1, b.1)));
+        if v == 0.0 {
+            return (0.0, o);
+        }
+        (v, [o[0] + m[0] / v, o[1] + m[1] / v, o[2] + m[2] / v])
+    }
+
+    /// The same topology with every vertex mapped by `f`, which must preserve orientation
+    /// (a rotation, translation or positive scale).
+    pub fn map_vertices(&self, f: impl Fn([f64; 3]) -> [f64; 3] + Sync) -> Mesh {
+        Mesh {
+            vertices: self.vertices.par_iter().map(|&p| f(p)).collect(),
+            ..self.clone()
+        }
+    }
+
+    /// Build and validate a mesh from positions (mm) and triangles; `source` names the input in
+    /// errors. Degenerate triangles (a repeated vertex) are dropped and shells that are inside-out
+    /// for their nesting depth are flipped; both are reported as warnings.
+    pub fn from_indexed(
+        vertices: Vec<[f64; 3]>,
+        faces: Vec<[u32; 3]>,
+        source: &Path,
+    ) -> Result<(Mesh, Vec<String>)> {
+        let err = |m: String| Error::mesh(source, m);
+        let mut warnings = Vec::new();
+        if let Some(i) = vertices
+            .iter()
+            .position(|p| p.iter().any(|c| !c.is_finite()))
+        {
+            return Err(err(format!(
+                "vertex {i} has a non-finite coordinate (NaN or infinity); re-export the model"
+            )));
+        }
+        let nv = vertices.len() as u32;
+        if let Some(i) = faces.iter().position(|f| f.iter().any(|&v| v >= nv)) {
+            return Err(err(format!(
+                "face {i} refers to a vertex that does not exist ({} vertices)",
+                nv
+            )));
+        }
+        let before = faces.len();
+        let mut faces: Vec<[u32; 3]> = faces
+            .into_iter()
+            .filter(|f| f[0] != f[1] && f[1] != f[2] && f[2] != f[0])
+            .collect();
+        let dropped = before - faces.len();
+        if dropped > 0 {
+            warnings.push(format!(
+                "{dropped} degenerate triangle(s) (two corners at the same point) dropped"
+            ));
+        }
+        if faces.is_empty() {
+            return Err(err("contains no usable triangles".into()));
+        }
+        let zero_area = faces
+            .par_iter()
+            .filter(|f| {
+                let t = [
+                    vertices[f[0] as usize],
+                    vertices[f[1] as usize],
+                    vertices[f[2] as usize],
+                ];
+                cross(sub(t[1], t[0]), sub(t[2], t[0])) == [0.0; 3]
+            })
+            .count();
+        if zero_area > 0 {
+            warnings.push(format!(
+                "{zero_area} zero-area triangle(s) with three distinct corners kept (they carry no area)"
+            ));
+        }
+
+        let neighbors = match_edges(&vertices, &faces).map_err(err)?;
+
+        // Shells: faces connected across edges.
+        let mut dsu = Dsu::new(faces.len());
+        for (f, nb) in neighbors.iter().enumerate() {
+            for &g in nb {
+                dsu.union(f as u32, g);
+            }
+        }
+        let (shell_of_face, shells) = dsu.labels();
+        let mut mesh = Mesh {
+            vertices,
+            faces: Vec::new(),
+            neighbors,
+            shell_of_face,
+            shells,
+        };
+        std::mem::swap(&mut mesh.faces, &mut faces);
+        fix_shell_orientation(&mut mesh, &mut warnings);
+        Ok((mesh, warnings))
+    }
+
+    /// Write the mesh as binary STL (float32, as every STL is).
+    pub fn write_stl(&self, path: &Path) -> Result<()> {
+        let tris: Vec<stl_io::Triangle> = (0..self.faces.len())
+            .map(|f| {
+                let t = self.triangle(f);
+                let n = normalize(cross(sub(t[1], t[0]), sub(t[2], t[0])));
+                let v = |p: [f64; 3]| stl_io::Vertex::new([p[0] as f32, p[1] as f32, p[2] as f32]);
+                stl_io::Triangle {
+                    normal: stl_io::Normal::new([n[0] as f32, n[1] as f32, n[2] as f32]),
+                    vertices: [v(t[0]), v(t[1]), v(t[2])],
+                }
+            })
+            .collect();
+        let mut buf = Vec::with_capacity(84 + 50 * tris.len());
+        stl_io::write_stl(&mut buf, tris.iter()).map_err(|e| Error::io(path, e))?;
+        crate::util::fsutil::write_atomic(path, &buf)
+    }
+}
+
+/// Pair every directed edge with its reverse; returns per-face neighbours or a message saying
+/// what is wrong (open, non-manifold, inconsistently oriented) with one example location.
+fn match_edges(
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+) -> std::result::Result<Vec<[u32; 3]>, String> {
+    // Bucket the directed edges by their smaller vertex (a counting sort, linear time), then
+    // group each small bucket by the larger vertex. Payload: face * 4 + local edge index.
+    let nv = vertices.len();
+    let mut start = vec![0u32; nv + 1];
+    for t in faces {
+        for k in 0..3 {
+            start[t[k].min(t[(k + 1) % 3]) as usize + 1] += 1;
+        }
+    }
+    for v in 0..nv {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut slots = vec![(0u32, 0u32); faces.len() * 3];
+    for (f, t) in faces.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let lo = a.min(b) as usize;
+            slots[fill[lo] as usize] = (a.max(b), (f as u32) * 4 + k as u32);
+            fill[lo] += 1;
+        }
+    }
+    let mut neighbors = vec![[u32::MAX; 3]; faces.len()];
+    let (mut boundary, mut nonmanifold, mut misoriented) = (0usize, 0usize, 0usize);
+    let (mut ex_boundary, mut ex_nonmanifold, mut ex_misoriented) = (None, None, None);
+    let dir = |x: u32| {
+        let t = faces[(x / 4) as usize];
+        let k = (x % 4) as usize;
+        t[k] < t[(k + 1) % 3]
+    };
+    for lo in 0..nv {
+        let bucket = &mut slots[start[lo] as usize..start[lo + 1] as usize];
+        bucket.sort_unstable();
+        let mut i = 0;
+        while i < bucket.len() {
+            let mut j = i + 1;
+            while j < bucket.len() && bucket[j].0 == bucket[i].0 {
+                j += 1;
+            }
+            let key = ((lo as u64) << 32) | bucket[i].0 as u64;
+            match j - i {
+                1 => {
+                    boundary += 1;
+                    ex_boundary.get_or_insert(key);
+                }
+                2 => {
+                    let (p, q) = (bucket[i].1, bucket[i + 1].1);
+                    if dir(p) == dir(q) {
+                        misoriented += 1;
+                        ex_misoriented.get_or_insert(key);
+                    }
+                    neighbors[(p / 4) as usize][(p % 4) as usize] = q / 4;
+                    neighbors[(q / 4) as usize][(q % 4) as usize] = p / 4;
+                }
+                _ => {
+                    nonmanifold += 1;
+                    ex_nonmanifold.get_or_insert(key);
+                }
+            }
+            i = j;
+        }
+    }
+    let at = |key: u64| {
+        let (a, b) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
+        format!("{} - {}", fmt_point(vertices[a]), fmt_point(vertices[b]))
+    };
+    if boundary > 0 || nonmanifold > 0 {
+        let example = ex_boundary.or(ex_nonmanifold).map(at).unwrap_or_default();
+        return Err(format!(
+            "mesh is not closed: {boundary} boundary edge(s) (used by one triangle) and {nonmanifold} \
+             non-manifold edge(s) (used by more than two), e.g. the edge {example}. buoyant needs a \
+             watertight solid: close the holes (e.g. Blender's 3D-Print toolbox or MeshLab) and export again"
+        ));
+    }
+    if misoriented > 0 {
+        return Err(format!(
+            "inconsistent orientation: {misoriented} edge(s) join two triangles facing opposite ways, \
+             e.g. the edge {}. Recalculate the normals outside (Blender: Mesh > Normals > Recalculate \
+             Outside) and export again",
+            ex_misoriented.map(at).unwrap_or_default()
+        ));
+    }
+    Ok(neighbors)
+}
+
+/// Flip shells whose orientation does not match their nesting depth: an outermost shell must enclose
+/// positive volume, a shell inside it negative (a void), and so on.
+fn fix_shell_orientation(mesh: &mut Mesh, warnings: &mut Vec<String>) {
+    let n = mesh.shells;
+    let mut volume = vec![0.0f64; n];
+    let mut bbox = vec![([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]); n];
+    let mut probe: Vec<Option<[f64; 3]>> = vec![None; n];
+    let (lo, hi) = mesh.bounds();
+    let o = [
+        0.5 * (lo[0] + hi[0]),
+        0.5 * (lo[1] + hi[1]),
+        0.5 * (lo[2] + hi[2]),
+    ];
+    for f in 0..mesh.faces.len() {
+        let s = mesh.shell_of_face[f] as usize;
+        let t = mesh.triangle(f);
+        volume[s] += det3(sub(t[0], o), sub(t[1], o), sub(t[2], o)) / 6.0;
+        for p in t {
+            for k in 0..3 {
+                bbox[s].0[k] = bbox[s].0[k].min(p[k]);
+                bbox[s].1[k] = bbox[s].1[k].max(p[k]);
+            }
+        }
+        if probe[s].is_none() && cross(sub(t[1], t[0]), sub(t[2], t[0])) != [0.0; 3] {
+            probe[s] = Some([
+                (t[0][0] + t[1][0] + t[2][0]) / 3.0,
+                (t[0][1] + t[1][1] + t[2][1]) / 3.0,
+                (t[0][2] + t[1][2] + t[2][2]) / 3.0,
+            ]);
+        }
+    }
+    let mut depth = vec![0u32; n];
+    if n > 1 {
+        let mut faces_of: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (f, &s) in mesh.shell_of_face.iter().enumerate() {
+            faces_of[s as usize].push(f as u32);
+        }
+        for s in 0..n {
+            let Some(p) = probe[s] else { continue };
+            for t in 0..n {
+                if t == s || !(0..3).all(|k| bbox[t].0[k] <= p[k] && p[k] <= bbox[t].1[k]) {
+                    continue;
+                }
+                let w = vertical_winding(
+                    faces_of[t].iter().map(|&f| mesh.triangle(f as usize)),
+                    p,
+                    true,
+                );
+                if w != 0 {
+                    depth[s] += 1;
+                }
+            }
+        }
+    }
+    let mut flipped = Vec::new();
+    for s in 0..n {
+        let want_positive = depth[s].is_multiple_of(2);
+        if volume[s] != 0.0 && (volume[s] > 0.0) != want_positive {
+            flipped.push(s);
+        }
+    }
+    if flipped.is_empty() {
+        return;
+    }
+    let flip: Vec<bool> = (0..n).map(|s| flipped.contains(&s)).collect();
+    for f in 0..mesh.faces.len() {
+        if flip[mesh.shell_of_face[f] as usize] {
+            let [a, b, c] = mesh.faces[f];
+            mesh.faces[f] = [a, c, b];
+            // Edges (a,b),(b,c),(c,a) become (a,c),(c,b),(b,a): local edge 0 is old 2, 1 is old 1, 2 is old 0.
+            let [n0, n1, n2] = mesh.neighbors[f];
+            mesh.neighbors[f] = [n2, n1, n0];
+        }
+    }
+    if n == 1 {
+        warnings.push("mesh was inside-out (negative volume): flipped all triangles".into());
+    } else {
+        warnings.push(format!(
+            "{} of {n} shells were inside-out for their nesting (outer shells face out, voids face in): flipped",
+            flipped.len()
+        ));
+    }
+}
+
+/// Winding number of `p` against a closed triangle set, counted along the vertical ray from `p`
+/// (upward when `up`, else downward). Points on shared edges and vertices are counted once by a
+/// half-open (top-left) rule, so a closed surface gives an exact integer.
+pub(crate) fn vertical_winding(
+    tris: impl Iterator<Item = [[f64; 3]; 3]>,
+    p: [f64; 3],
+    up: bool,
+) -> i32 {
+    let q = [p[0], p[1]];
+    let mut w = 0;
+    for t in tris {
+        let s = covers_point(t, q);
+        if s == 0 {
+            continue;
+        }
+        let z = plane_z(t, q);
+        if (up && z > p[2]) || (!up && z < p[2]) {
+            w += s;
+        }
+    }
+    if up { w } else { -w }
+}
+
+/// +1 / -1 when the triangle, projected on the xy plane, covers `q` counter-clockwise / clockwise
+/// (top-left rule: shared edges and vertices belong to exactly one of the triangles meeting there).
+pub(crate) fn covers_point(t: [[f64; 3]; 3], q: [f64; 2]) -> i32 {
+    covers(
+        [t[0][0], t[0][1]],
+        [t[1][0], t[1][1]],
+        [t[2][0], t[2][1]],
+        q,
+    )
+}
+
+/// Height over `q` of the plane through triangle `t` (which must not be vertical).
+pub(crate) fn plane_z(t: [[f64; 3]; 3], q: [f64; 2]) -> f64 {
+    let (a, b, c) = ([t[0][0], t[0][1]], [t[1][0], t[1][1]], [t[2][0], t[2][1]]);
+    let d = orient(a, b, c);
+    let (wa, wb, wc) = (
+        orient(b, c, q) / d,
+        orient(c, a, q) / d,
+        orient(a, b, q) / d,
+    );
+    wa * t[0][2] + wb * t[1][2] + wc * t[2][2]
+}
+
+/// Twice the signed area of (a, b, p), computed in a canonical vertex order so that swapping a and
+/// b gives exactly the negated value (needed for consistent shared-edge decisions).
+fn orient(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
+    let raw =
+        |u: [f64; 2], v: [f64; 2]| (v[0] - u[0]) * (p[1] - u[1]) - (v[1] - u[1]) * (p[0] - u[0]);
+    if (a[0], a[1]) <= (b[0], b[1]) {
+        raw(a, b)
+    } else {
+        -raw(b, a)
+    }
+}
+
+/// +1 / -1 when the counter-clockwise / clockwise projected triangle covers q, by the top-left rule.
+fn covers(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i32 {
+    let o = orient(a, b, c);
+    if o == 0.0 {
+        return 0;
+    }
+    let (a, b, c, s) = if o > 0.0 { (a, b, c, 1) } else { (a, c, b, -1) };
+    for (u, v) in [(a, b), (b, c), (c, a)] {
+        let e = orient(u, v, q);
+        let top_left = (u[1] == v[1] && v[0] < u[0]) || v[1] < u[1];
+        if e < 0.0 || (e == 0.0 && !top_left) {
+            return 0;
+        }
+    }
+    s
+}
+
+/// Read a mesh file (STL binary/ASCII or OBJ, by extension), convert it to millimetres, weld
+/// identical vertices and validate it.
+pub fn load(path: &Path, units: Units) -> Result<LoadedMesh> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let (positions, faces, triangles_read) = match ext.as_str() {
+        "stl" => read_stl(path)?,
+        "obj" => read_obj(path)?,
+        _ => {
+            return Err(Error::mesh(
+                path,
+                format!(
+                    "unknown mesh extension '{}': buoyant reads .stl (binary or ASCII) and .obj",
+                    if ext.is_empty() {
+                        "(none)".to_string()
+                    } else {
+                        format!(".{ext}")
+                    }
+                ),
+            ));
+        }
+    };
+    let k = units.mm_per_unit();
+    let vertices: Vec<[f64; 3]> = positions
+        .into_iter()
+        .map(|p| [p[0] as f64 * k, p[1] as f64 * k, p[2] as f64 * k])
+        .collect();
+    let (mesh, warnings) = Mesh::from_indexed(vertices, faces, path)?;
+    Ok(LoadedMesh {
+        mesh,
+        triangles_read,
+        warnings,
+    })
+}
+
+type RawMesh = (Vec<[f32; 3]>, Vec<[u32; 3]>, usize);
+
+fn read_stl(path: &Path) -> Result<RawMesh> {
+    let mut bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let err = |m: String| Error::mesh(path, m);
+    if bytes.is_empty() {
+        return Err(err("file is empty".into()));
+    }
+    let starts_solid = bytes.starts_with(b"solid");
+    let binary_size = (bytes.len() >= 84).then(|| {
+        let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as u64;
+        (n, 84 + 50 * n)
+    });
+    let is_binary = match binary_size {
+        Some((_, expect)) if expect == bytes.len() as u64 => true,
+        _ => !starts_solid,
+    };
+    if is_binary {
+        let Some((n, expect)) = binary_size else {
+            return Err(err(format!(
+                "truncated: a binary STL starts with an 84-byte header, this file has {} bytes",
+                bytes.len()
+            )));
+        };
+        if (bytes.len() as u64) < expect {
+            return Err(err(format!(
+                "truncated: the header announces {n} triangles ({expect} bytes) but the file has {} \
+                 bytes; the download or export was cut short",
+                bytes.len()
+            )));
+        }
+        if n == 0 {
+            return Err(err("contains no triangles".into()));
+        }
+        // Some exporters start binary headers with "solid": hide it so the reader takes it as binary.
+        if starts_solid {
+            bytes[0] = b'_';
+        }
+    }
+    let mut cur = Cursor::new(bytes);
+    let reader =
+        stl_io::create_stl_reader(&mut cur).map_err(|e| err(format!("not a readable STL: {e}")))?;
+    let (lo, _) = reader.size_hint();
+    let mut map: FxHashMap<[u32; 3], u32> = FxHashMap::default();
+    map.reserve(lo / 2 + 16);
+    let mut positions: Vec<[f32; 3]> = Vec::with_capacity(lo / 2 + 16);
+    let mut faces: Vec<[u32; 3]> = Vec::with_capacity(lo);
+    for (i, t) in reader.enumerate() {
+        let t = t.map_err(|e| {
+            if is_binary {
+                err(format!("triangle {i}: {e}"))
+            } else {
+                err(format!(
+                    "ASCII STL parse error after {i} facets: {e} (the file may be truncated or not STL)"
+                ))
+            }
+        })?;
+        let mut idx = [0u32; 3];
+        for (k, v) in t.vertices.iter().enumerate() {
+            let p = v.0;
+            if p.iter().any(|c| !c.is_finite()) {
+                return Err(err(format!(
+                    "triangle {i} has a non-finite coordinate (NaN or infinity); re-export the model"
+                )));
+            }
+            // +0.0 and -0.0 are the same point.
+            let key = p.map(|c| if c == 0.0 { 0 } else { c.to_bits() });
+            let next = positions.len() as u32;
+            idx[k] = *map.entry(key).or_insert_with(|| {
+                positions.push(p);
+                next
+            });
+        }
+        faces.push(idx);
+    }
+    if faces.is_empty() {
+        return Err(err("contains no triangles".into()));
+    }
+    let n = faces.len();
+    Ok((positions, faces, n))
+}
+
+fn read_obj(path: &Path) -> Result<RawMesh> {
+    let err = |m: String| Error::mesh(path, m);
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.len() == 0 {
+        return Err(err("file is empty".into()));
+    }
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let (models, _) =
+        tobj::load_obj(path, &opts).map_err(|e| err(format!("not a readable OBJ: {e}")))?;
+    let mut map: FxHashMap<[u32; 3], u32> = FxHashMap::default();
+    let mut positions: Vec<[f32; 3]> = Vec::new();
+    let mut faces = Vec::new();
+    for m in &models {
+        let pos = &m.mesh.positions;
+        if pos.len() % 3 != 0 {
+            return Err(err(format!(
+                "object '{}' has a malformed vertex list",
+                m.name
+            )));
+        }
+        let mut remap = Vec::with_capacity(pos.len() / 3);
+        for (i, c) in pos.chunks_exact(3).enumerate() {
+            let p = [c[0], c[1], c[2]];
+            if p.iter().any(|x| !x.is_finite()) {
+                return Err(err(format!(
+                    "object '{}' vertex {} has a non-finite coordinate (NaN or infinity)",
+                    m.name,
+                    i + 1
+                )));
+            }
+            let key = p.map(|c| if c == 0.0 { 0 } else { c.to_bits() });
+            let next = positions.len() as u32;
+            remap.push(*map.entry(key).or_insert_with(|| {
+                positions.push(p);
+                next
+            }));
+        }
+        for t in m.mesh.indices.chunks_exact(3) {
+            let get = |i: u32| {
+                remap.get(i as usize).copied().ok_or_else(|| {
+                    err(format!(
+                        "object '{}' has a face using missing vertex {}",
+                        m.name,
+                        i + 1
+                    ))
+                })
+            };
+            faces.push([get(t[0])?, get(t[1])?, get(t[2])?]);
+        }
+    }
+    if faces.is_empty() {
+        return Err(err("contains no faces".into()));
+    }
+    let n = faces.len();
+    Ok((positions, faces, n))
+}
+
+fn fmt_point(p: [f64; 3]) -> String {
+    format!("({:.4}, {:.4}, {:.4})", p[0], p[1], p[2])
+}
+
+pub(crate) fn bounds_of(v: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in v {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+pub(crate) fn det3(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
+    let x = cross(b, c);
+    a[0] * x[0] + a[1] * x[1] + a[2] * x[2]
+}
+
+pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
+    let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    if l == 0.0 {
+        a
+    } else {
+        [a[0] / l, a[1] / l, a[2] / l]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Unit cube [0,1]^3 with outward faces.
+    pub(crate) fn cube(o: [f64; 3], s: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let mut v = Vec::new();
+        for i in 0..8 {
+            v.push([
+                o[0] + s * (i & 1) as f64,
+                o[1] + s * ((i >> 1) & 1) as f64,
+                o[2] + s * ((i >> 2) & 1) as f64,
+            ]);
+        }
+        let f = vec![
+            [0, 2, 1],
+            [1, 2, 3], // z = 0
+            [4, 5, 6],
+            [5, 7, 6], // z = 1
+            [0, 1, 4],
+            [1, 5, 4], // y = 0
+            [2, 6, 3],
+            [3, 6, 7], // y = 1
+            [0, 4, 2],
+            [2, 4, 6], // x = 0
+            [1, 3, 5],
+            [3, 7, 5], // x = 1
+        ];
+        (v, f)
+    }
+
+    #[test]
+    fn cube_is_valid_with_unit_volume() {
+        let (v, f) = cube([0.0; 3], 1.0);
+        let (m, w) = Mesh::from_indexed(v, f, Path::new("cube")).unwrap();
+        assert!(w.is_empty(), "{w:?}");
+        let (vol, c) = m.volume_and_centroid();
+        assert!((vol - 1.0).abs() < 1e-12);
+        assert!(c.iter().all(|x| (x - 0.5).abs() < 1e-12));
+        assert_eq!(m.shell_count(), 1);
+    }
+
+    #[test]
+    fn inside_out_cube_is_flipped() {
+        let (v, mut f) = cube([0.0; 3], 1.0);
+        for t in &mut f {
+            t.swap(1, 2);
+        }
+        let (m, w) = Mesh::from_indexed(v, f, Path::new("cube")).unwrap();
+        assert!(w[0].contains("inside-out"), "{w:?}");
+        assert!((m.volume_and_centroid().0 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nested_shell_becomes_void_whatever_its_input_orientation() {
+        let (mut v, mut f) = cube([0.0; 3], 3.0);
+        let (v2, f2) = cube([1.0; 3], 1.0);
+        let off = v.len() as u32;
+        v.extend(v2);
+        // The inner cube comes in facing outward: it must be flipped into a void.
+        f.extend(f2.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+        let (m, w) = Mesh::from_indexed(v, f, Path::new("box")).unwrap();
+        assert_eq!(m.shell_count(), 2);
+        assert!(w[0].contains("1 of 2 shells"), "{w:?}");
+        assert!((m.volume_and_centroid().0 - 26.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn open_mesh_is_rejected_with_an_example_edge() {
+        let (v, mut f) = cube([0.0; 3], 1.0);
+        f.pop();
+        let e = Mesh::from_indexed(v, f, Path::new("open.stl"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("open.stl") && e.contains("not closed") && e.contains("3 boundary edge"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn misoriented_face_is_rejected() {
+        let (v, mut f) = cube([0.0; 3], 1.0);
+        f[0].swap(1, 2);
+        let e = Mesh::from_indexed(v, f, Path::new("x.stl"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("inconsistent orientation"), "{e}");
+    }
+
+    #[test]
+    fn degenerate_faces_are_dropped_and_counted() {
+        let (v, mut f) = cube([0.0; 3], 1.0);
+        f.push([0, 0, 1]);
+        let (_, w) = Mesh::from_indexed(v, f, Path::new("x.stl")).unwrap();
+        assert!(w[0].starts_with("1 degenerate"), "{w:?}");
+    }
+
+    #[test]
+    fn winding_counts_shared_edges_once() {
+        let (v, f) = cube([0.0; 3], 1.0);
+        let (m, _) = Mesh::from_indexed(v, f, Path::new("c")).unwrap();
+        let tris = || (0..m.faces().len()).map(|i| m.triangle(i));
+        // The vertical line through the face diagonal hits shared edges exactly.
+        assert_eq!(vertical_winding(tris(), [0.5, 0.5, 0.5], true), 1);
+        assert_eq!(vertical_winding(tris(), [0.5, 0.5, 0.5], false), 1);
+        assert_eq!(vertical_winding(tris(), [0.25, 0.75, 0.5], true), 1);
+        assert_eq!(vertical_winding(tris(), [0.5, 0.5, 1.5], false), 0);
+        assert_eq!(vertical_winding(tris(), [1.5, 0.5, 0.5], true), 0);
+    }
+}

@@ -1,30 +1,8 @@
 //! `buoyant analyze` end to end: the real binary on good and bad mesh files.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_buoyant"))
-}
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(o: &Output) -> serde_json::Value {
-    assert!(o.status.success(), "failed: {}", stderr(o));
-    serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
-}
+use common::{data, err as stderr, json, run_here as run, write_file as write};
 
 /// A unit cube's 12 triangles, outward.
 fn cube_tris() -> Vec<[[f32; 3]; 3]> {
@@ -59,12 +37,6 @@ fn binary_stl(tris: &[[[f32; 3]; 3]]) -> Vec<u8> {
         b.extend([0u8; 2]);
     }
     b
-}
-
-fn write(dir: &Path, name: &str, bytes: &[u8]) -> String {
-    let p = dir.join(name);
-    std::fs::write(&p, bytes).unwrap();
-    p.to_string_lossy().into_owned()
 }
 
 fn expect_error(args: &[&str], needles: &[&str]) {

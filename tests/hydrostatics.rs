@@ -1,5 +1,7 @@
 //! Hydrostatics against the reference table of tests/data (exact for the polyhedra) and closed forms.
 
+mod common;
+
 use std::path::Path;
 
 use buoyant::mesh::pose::{Orientation, PoseSpec, pose};
@@ -10,10 +12,7 @@ use buoyant::physics::hydrostatics::{
 };
 
 fn data(name: &str) -> Mesh {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name);
-    load(&p, Units::Mm).unwrap().mesh
+    load(&common::data(name), Units::Mm).unwrap().mesh
 }
 
 fn rel(a: f64, b: f64) -> f64 {

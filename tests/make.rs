@@ -1,27 +1,10 @@
 //! `buoyant make` end to end: design, parts, nesting, SVG/DXF/PNG, G-code, then a dry run on the
 //! simulated GRBL; and the errors a user meets first.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
 use buoyant::mesh::shapes::cuboid;
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_buoyant"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn write_box(dir: &Path, name: &str, size: [f64; 3]) -> String {
-    let p = dir.join(name);
-    cuboid([0.0; 3], size)
-        .into_mesh()
-        .unwrap()
-        .write_stl(&p)
-        .unwrap();
-    p.to_string_lossy().into_owned()
-}
+use common::{run_here as run, write_box};
 
 #[test]
 fn make_writes_every_sheet_file_and_the_gcode_streams_clean() {

@@ -3,8 +3,9 @@
 //! A three-box model (three disconnected parts on every layer) is designed by the real binary;
 //! the tests then build its pieces and check them with independent geometry.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
 use buoyant::design::DesignFile;
@@ -26,17 +27,17 @@ fn three_boxes_design() -> &'static DesignFile {
             .write_stl(&stl)
             .unwrap();
         let out = dir.path().join("d");
-        let o = Command::new(env!("CARGO_BIN_EXE_buoyant"))
-            .args(["design", stl.to_str().unwrap(), "--waterline", "14"])
-            .args([
-                "--pixel",
-                "2",
-                "--no-verify",
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .output()
-            .expect("binary runs");
+        let o = common::run_here(&[
+            "design",
+            stl.to_str().unwrap(),
+            "--waterline",
+            "14",
+            "--pixel",
+            "2",
+            "--no-verify",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(
             o.status.success(),
             "design failed: {}",
@@ -124,25 +125,9 @@ fn every_layer_is_one_piece_with_struts_at_the_nearest_points() {
     }
 }
 
-fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)).sqrt()
-}
-
+/// Distance from `p` to the boundary of one polygon (mm).
 fn boundary_dist(p: [f64; 2], poly: &Polygon) -> f64 {
-    let mut d = f64::INFINITY;
-    for r in std::iter::once(&poly.outer).chain(&poly.holes) {
-        for i in 0..r.len() {
-            d = d.min(seg_dist(p, r[i], r[(i + 1) % r.len()]));
-        }
-    }
-    d
+    common::boundary_dist(p, std::slice::from_ref(poly))
 }
 
 fn near_boundary(poly: &Polygon, p: [f64; 2]) -> bool {

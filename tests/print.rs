@@ -1,24 +1,12 @@
 //! `buoyant print` end to end: hollowing a sphere for 3D printing, the output STL checked independently.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use common::{data, run_here as run};
 
 use buoyant::mesh::shapes::cuboid;
 use buoyant::mesh::{Units, load};
 use buoyant::print::voxel::point_triangle_dist2;
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_buoyant"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
 
 #[test]
 fn sphere_half_submerged_is_hollowed_to_the_right_mass() {

@@ -6,13 +6,7 @@ mod common;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::{err, out, run};
-
-/// Write `text` to `name` in `dir` and return the name.
-fn file(dir: &Path, name: &str, text: &str) -> String {
-    std::fs::write(dir.join(name), text).unwrap();
-    name.to_string()
-}
+use common::{err, out, run, write_file};
 
 fn send(dir: &Path, gcode: &str, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["send", gcode, "--port", "sim"];
@@ -63,7 +57,7 @@ fn full_job_streams_clean_through_the_binary() {
 #[test]
 fn every_fault_ends_with_laser_off_message_and_failure() {
     let d = tempfile::tempdir().unwrap();
-    let g = file(d.path(), "short.gcode", &common::short_lines(600));
+    let g = write_file(d.path(), "short.gcode", &common::short_lines(600));
     let cases: &[(&[&str], &str)] = &[
         (&["--sim", "drop-after=3000"], "lost the serial link"),
         (
@@ -105,7 +99,7 @@ fn error_names_line_text_and_meaning() {
         "G1 X10.300 Y10.000\nG1 X10 Y10 S-4\n",
         1,
     );
-    let g = file(d.path(), "bad.gcode", &text);
+    let g = write_file(d.path(), "bad.gcode", &text);
     let bad_line = text.lines().position(|l| l.contains("S-4")).unwrap() + 1;
     let o = send(d.path(), &g, &["--sim", "speedup=50"]);
     let e = err(&o);
@@ -141,7 +135,7 @@ fn check_mode_reports_planted_error_with_its_line() {
     let mut lines: Vec<String> = common::short_lines(300).lines().map(String::from).collect();
     lines.insert(120, "G7 X1".into());
     lines.insert(200, "M62".into());
-    let g = file(d.path(), "planted.gcode", &(lines.join("\n") + "\n"));
+    let g = write_file(d.path(), "planted.gcode", &(lines.join("\n") + "\n"));
     let o = send(d.path(), &g, &["--check", "--sim", "speedup=50"]);
     let e = err(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
@@ -154,7 +148,7 @@ fn check_mode_reports_planted_error_with_its_line() {
     // Nothing moved: check mode lines are not motion.
     assert_laser_off(&e);
     // A clean file passes check mode and is then cut.
-    let g = file(d.path(), "clean.gcode", &common::short_lines(300));
+    let g = write_file(d.path(), "clean.gcode", &common::short_lines(300));
     let o = send(d.path(), &g, &["--check", "--sim", "speedup=50"]);
     assert!(o.status.success(), "{}", err(&o));
     let code_lines = common::short_lines(300)
@@ -172,7 +166,7 @@ fn check_mode_reports_planted_error_with_its_line() {
 #[test]
 fn refuses_wrong_laser_settings_unless_forced() {
     let d = tempfile::tempdir().unwrap();
-    let g = file(d.path(), "s.gcode", &common::short_lines(50));
+    let g = write_file(d.path(), "s.gcode", &common::short_lines(50));
     let o = send(d.path(), &g, &["--sim", "speedup=50", "--sim", "set=32:0"]);
     let e = err(&o);
     assert_eq!(o.status.code(), Some(1));
@@ -210,7 +204,7 @@ fn lines_that_legitimately_wait_do_not_time_out() {
     // A 30 s move (3 s wall at speedup 10) then M5, which GRBL answers only when the move is done,
     // and a 2 s dwell: both wait far longer than the 0.5 s answer timeout.
     let text = "G21 G90\nM4 S500\nG1 X300 Y0 F600\nM5 S0\nG4 P2\nG0 X0 Y0\nM2\n";
-    let g = file(d.path(), "wait.gcode", text);
+    let g = write_file(d.path(), "wait.gcode", text);
     let t = Instant::now();
     let o = send(
         d.path(),
@@ -225,7 +219,7 @@ fn lines_that_legitimately_wait_do_not_time_out() {
 #[test]
 fn a_short_stall_is_waited_out() {
     let d = tempfile::tempdir().unwrap();
-    let g = file(d.path(), "s.gcode", &common::short_lines(300));
+    let g = write_file(d.path(), "s.gcode", &common::short_lines(300));
     // A 2 s (simulated) stall at speedup 10 is 0.2 s: shorter than the 1 s answer timeout.
     let o = send(
         d.path(),
@@ -246,7 +240,7 @@ fn a_short_stall_is_waited_out() {
 #[test]
 fn a_file_that_leaves_m3_on_is_turned_off() {
     let d = tempfile::tempdir().unwrap();
-    let g = file(d.path(), "m3.gcode", "G21 G90\nM3 S500\nG1 X10 Y0 F600\n");
+    let g = write_file(d.path(), "m3.gcode", "G21 G90\nM3 S500\nG1 X10 Y0 F600\n");
     let o = send(d.path(), &g, &["--sim", "speedup=10"]);
     let e = err(&o);
     assert!(o.status.success(), "{e}");
@@ -258,7 +252,7 @@ fn a_file_that_leaves_m3_on_is_turned_off() {
 fn resume_from_line_restores_state_first() {
     let d = tempfile::tempdir().unwrap();
     let text = common::short_lines(400);
-    let g = file(d.path(), "r.gcode", &text);
+    let g = write_file(d.path(), "r.gcode", &text);
     let total = text.lines().filter(|l| !l.starts_with(';')).count();
     let o = send(d.path(), &g, &["--sim", "speedup=50", "--from-line", "200"]);
     let e = err(&o);
@@ -280,7 +274,7 @@ fn resume_from_line_restores_state_first() {
 #[test]
 fn ctrl_c_stops_safely() {
     let d = tempfile::tempdir().unwrap();
-    let g = file(d.path(), "long.gcode", &common::short_lines(20_000));
+    let g = write_file(d.path(), "long.gcode", &common::short_lines(20_000));
     let child = common::bin()
         .current_dir(d.path())
         .args(["send", &g, "--port", "sim", "--sim", "speedup=1"])
@@ -328,7 +322,7 @@ fn frame_traces_bbox_with_laser_off() {
         out(&o)
     );
     assert!(err(&o).contains("program lines 8"), "{}", err(&o));
-    let g = file(d.path(), "f.gcode", &common::short_lines(50));
+    let g = write_file(d.path(), "f.gcode", &common::short_lines(50));
     let o = run(
         d.path(),
         &[

@@ -1,18 +1,14 @@
 //! `buoyant verify` end to end: a design verifies within its predicted heel, and a deliberately
 //! offset design is found tilted by the amount its offset implies.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+
+use common::run_here as run;
 
 use buoyant::mesh::shapes::cuboid;
 use buoyant::verify::{VerifyOptions, read_design, verify};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_buoyant"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
 
 /// A 200 x 120 x 60 box designed to float at 25 mm (solid plywood would float at 37.8 mm).
 fn box_design(dir: &Path) -> std::path::PathBuf {

@@ -175,3 +175,16 @@ pub fn ring_area_centroid(r: &[[f64; 2]]) -> (f64, [f64; 2]) {
     }
     (a.abs() / 2.0, [cx / (3.0 * a), cy / (3.0 * a)])
 }
+
+/// Write `bytes` to `name` in `dir`; returns the file's path.
+pub fn write_file(dir: &Path, name: &str, bytes: impl AsRef<[u8]>) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+/// The JSON object a successful run printed on stdout.
+pub fn json(o: &Output) -> serde_json::Value {
+    assert!(o.status.success(), "failed: {}", err(o));
+    serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
+}

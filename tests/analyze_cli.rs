@@ -231,7 +231,7 @@ fn inside_out_is_flipped_with_a_warning() {
         .into_iter()
         .map(|t| [t[0], t[2], t[1]])
         .collect();
-    let f = write(dir.path(), "inv.stl", &binary_stl(&tris));
+    let f = write(dir.path(), "inv.stl", binary_stl(&tris));
     let o = run(&["analyze", &f, "--waterline", "0.5", "--json"]);
     let v = json(&o);
     assert!(stderr(&o).contains("inside-out"), "{}", stderr(&o));
@@ -244,7 +244,7 @@ fn degenerate_faces_are_dropped_with_a_count() {
     let mut tris = cube_tris();
     tris.push([[0.0; 3], [0.0; 3], [1.0, 0.0, 0.0]]);
     tris.push([[1.0; 3], [1.0; 3], [1.0; 3]]);
-    let f = write(dir.path(), "deg.stl", &binary_stl(&tris));
+    let f = write(dir.path(), "deg.stl", binary_stl(&tris));
     let o = run(&["analyze", &f, "--waterline", "0.5"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("2 degenerate triangle(s)"));
@@ -256,7 +256,7 @@ fn bad_inputs_give_clear_errors() {
     let d = dir.path();
     let mut open = cube_tris();
     open.pop();
-    let open = write(d, "open.stl", &binary_stl(&open));
+    let open = write(d, "open.stl", binary_stl(&open));
     expect_error(
         &["analyze", &open, "--waterline", "1"],
         &["open.stl", "not closed", "3 boundary edge", "(1.0000"],
@@ -264,7 +264,7 @@ fn bad_inputs_give_clear_errors() {
 
     let mut flip = cube_tris();
     flip[3] = [flip[3][0], flip[3][2], flip[3][1]];
-    let flip = write(d, "flip.stl", &binary_stl(&flip));
+    let flip = write(d, "flip.stl", binary_stl(&flip));
     expect_error(
         &["analyze", &flip, "--waterline", "1"],
         &["flip.stl", "inconsistent orientation"],
@@ -272,7 +272,7 @@ fn bad_inputs_give_clear_errors() {
 
     let mut nan = cube_tris();
     nan[5][1][2] = f32::NAN;
-    let nan = write(d, "nan.stl", &binary_stl(&nan));
+    let nan = write(d, "nan.stl", binary_stl(&nan));
     expect_error(
         &["analyze", &nan, "--waterline", "1"],
         &["nan.stl", "triangle 5", "non-finite"],
@@ -280,7 +280,7 @@ fn bad_inputs_give_clear_errors() {
 
     let mut inf = cube_tris();
     inf[0][0][0] = f32::INFINITY;
-    let inf = write(d, "inf.stl", &binary_stl(&inf));
+    let inf = write(d, "inf.stl", binary_stl(&inf));
     expect_error(
         &["analyze", &inf, "--waterline", "1"],
         &["inf.stl", "non-finite"],
@@ -308,7 +308,7 @@ fn bad_inputs_give_clear_errors() {
         &["analyze", &empty_obj, "--waterline", "1"],
         &["empty.obj", "empty"],
     );
-    let zero = write(d, "zero.stl", &binary_stl(&[]));
+    let zero = write(d, "zero.stl", binary_stl(&[]));
     expect_error(
         &["analyze", &zero, "--waterline", "1"],
         &["zero.stl", "no triangles"],

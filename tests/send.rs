@@ -57,7 +57,7 @@ fn full_job_streams_clean_through_the_binary() {
 #[test]
 fn every_fault_ends_with_laser_off_message_and_failure() {
     let d = tempfile::tempdir().unwrap();
-    let g = write_file(d.path(), "short.gcode", &common::short_lines(600));
+    let g = write_file(d.path(), "short.gcode", common::short_lines(600));
     let cases: &[(&[&str], &str)] = &[
         (&["--sim", "drop-after=3000"], "lost the serial link"),
         (
@@ -148,7 +148,7 @@ fn check_mode_reports_planted_error_with_its_line() {
     // Nothing moved: check mode lines are not motion.
     assert_laser_off(&e);
     // A clean file passes check mode and is then cut.
-    let g = write_file(d.path(), "clean.gcode", &common::short_lines(300));
+    let g = write_file(d.path(), "clean.gcode", common::short_lines(300));
     let o = send(d.path(), &g, &["--check", "--sim", "speedup=50"]);
     assert!(o.status.success(), "{}", err(&o));
     let code_lines = common::short_lines(300)
@@ -166,7 +166,7 @@ fn check_mode_reports_planted_error_with_its_line() {
 #[test]
 fn refuses_wrong_laser_settings_unless_forced() {
     let d = tempfile::tempdir().unwrap();
-    let g = write_file(d.path(), "s.gcode", &common::short_lines(50));
+    let g = write_file(d.path(), "s.gcode", common::short_lines(50));
     let o = send(d.path(), &g, &["--sim", "speedup=50", "--sim", "set=32:0"]);
     let e = err(&o);
     assert_eq!(o.status.code(), Some(1));
@@ -219,7 +219,7 @@ fn lines_that_legitimately_wait_do_not_time_out() {
 #[test]
 fn a_short_stall_is_waited_out() {
     let d = tempfile::tempdir().unwrap();
-    let g = write_file(d.path(), "s.gcode", &common::short_lines(300));
+    let g = write_file(d.path(), "s.gcode", common::short_lines(300));
     // A 2 s (simulated) stall at speedup 10 is 0.2 s: shorter than the 1 s answer timeout.
     let o = send(
         d.path(),
@@ -274,7 +274,7 @@ fn resume_from_line_restores_state_first() {
 #[test]
 fn ctrl_c_stops_safely() {
     let d = tempfile::tempdir().unwrap();
-    let g = write_file(d.path(), "long.gcode", &common::short_lines(20_000));
+    let g = write_file(d.path(), "long.gcode", common::short_lines(20_000));
     let child = common::bin()
         .current_dir(d.path())
         .args(["send", &g, "--port", "sim", "--sim", "speedup=1"])
@@ -322,7 +322,7 @@ fn frame_traces_bbox_with_laser_off() {
         out(&o)
     );
     assert!(err(&o).contains("program lines 8"), "{}", err(&o));
-    let g = write_file(d.path(), "f.gcode", &common::short_lines(50));
+    let g = write_file(d.path(), "f.gcode", common::short_lines(50));
     let o = run(
         d.path(),
         &[

@@ -1,6 +1,6 @@
 //! The `buoyant` command line: parses flags with clap and calls the library.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -461,42 +461,14 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Analyze(a) => analyze(a),
-        Command::Machines { machines } => {
-            for m in MachineCatalog::new(machines).all()? {
-                println!(
-                    "{:<20} {:<5} {:>4} x {:<4} mm  S max {:<5} {}  {}",
-                    m.name,
-                    m.class.key(),
-                    m.bed.width_mm,
-                    m.bed.height_mm,
-                    m.s_max,
-                    m.power_mode.word(),
-                    m.description
-                );
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Machines { machines } => list_machines(machines),
         Command::Gcode {
             job,
             machine,
             out,
             machines,
             profiles,
-        } => {
-            let m = MachineCatalog::new(machines).get(&machine)?;
-            let j = gcode::read_job_json(&job)?;
-            let written = gcode::write_job_files(&j, &m, &Catalog::new(profiles), &out)?;
-            for (path, g) in written {
-                println!(
-                    "{}: sheet {}, estimated time {} ({:.0} s)",
-                    path.display(),
-                    g.sheet_index,
-                    gcode::format_duration(g.estimated_time_s),
-                    g.estimated_time_s
-                );
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+        } => write_gcode(&job, &machine, &out, machines, profiles),
         Command::Send {
             file,
             link,
@@ -525,39 +497,86 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             link,
             sheet,
             power,
-        } => {
-            let machine = MachineCatalog::new(link.machines.clone()).get(&link.machine)?;
-            let bbox = if input.extension().is_some_and(|e| e == "json") {
-                job_bbox(&input, &machine, sheet)?
-            } else {
-                stream::program_bbox_mm(&Program::read(&input)?)
-                    .with_context(|| format!("{} has no moves to frame", input.display()))?
-            };
-            println!(
-                "framing X {:.3}..{:.3} Y {:.3}..{:.3} mm",
-                bbox[0], bbox[2], bbox[1], bbox[3]
-            );
-            let program = stream::frame_program(bbox, &machine, power)?;
-            let opts = send_options(&link);
-            stream_to(&link, &program, &opts).context("framing")?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Ports => {
-            let ports = port::list_ports();
-            if ports.is_empty() {
-                println!("no serial ports found");
-            }
-            for p in ports {
-                println!("{}  {}  {}", p.path, p.driver, p.usb.unwrap_or_default());
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+        } => frame(&input, &link, sheet, power),
+        Command::Ports => list_ports(),
         Command::Print(a) => print(a),
         Command::Design(a) => design(a),
         Command::Verify(a) => verify(a),
         Command::Make(a) => make(a),
         Command::Layout(a) => layout(a),
     }
+}
+
+fn list_machines(machines: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+    for m in MachineCatalog::new(machines).all()? {
+        println!(
+            "{:<20} {:<5} {:>4} x {:<4} mm  S max {:<5} {}  {}",
+            m.name,
+            m.class.key(),
+            m.bed.width_mm,
+            m.bed.height_mm,
+            m.s_max,
+            m.power_mode.word(),
+            m.description
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn write_gcode(
+    job: &Path,
+    machine: &str,
+    out: &Path,
+    machines: Option<PathBuf>,
+    profiles: Option<PathBuf>,
+) -> anyhow::Result<ExitCode> {
+    let m = MachineCatalog::new(machines).get(machine)?;
+    let j = gcode::read_job_json(job)?;
+    let written = gcode::write_job_files(&j, &m, &Catalog::new(profiles), out)?;
+    for (path, g) in written {
+        println!(
+            "{}: sheet {}, estimated time {} ({:.0} s)",
+            path.display(),
+            g.sheet_index,
+            gcode::format_duration(g.estimated_time_s),
+            g.estimated_time_s
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn frame(
+    input: &Path,
+    link: &LinkArgs,
+    sheet: usize,
+    power: Option<f64>,
+) -> anyhow::Result<ExitCode> {
+    let machine = MachineCatalog::new(link.machines.clone()).get(&link.machine)?;
+    let bbox = if input.extension().is_some_and(|e| e == "json") {
+        job_bbox(input, &machine, sheet)?
+    } else {
+        stream::program_bbox_mm(&Program::read(input)?)
+            .with_context(|| format!("{} has no moves to frame", input.display()))?
+    };
+    println!(
+        "framing X {:.3}..{:.3} Y {:.3}..{:.3} mm",
+        bbox[0], bbox[2], bbox[1], bbox[3]
+    );
+    let program = stream::frame_program(bbox, &machine, power)?;
+    let opts = send_options(link);
+    stream_to(link, &program, &opts).context("framing")?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn list_ports() -> anyhow::Result<ExitCode> {
+    let ports = port::list_ports();
+    if ports.is_empty() {
+        println!("no serial ports found");
+    }
+    for p in ports {
+        println!("{}  {}  {}", p.path, p.driver, p.usb.unwrap_or_default());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
@@ -592,41 +611,17 @@ fn send_options(link: &LinkArgs) -> SendOptions {
     }
 }
 
-fn job_bbox(path: &std::path::Path, machine: &Machine, sheet: usize) -> anyhow::Result<[f64; 4]> {
+/// The bounding box (mm, machine coordinates) of sheet `sheet` of the job file at `path`.
+fn job_bbox(path: &Path, machine: &Machine, sheet: usize) -> anyhow::Result<[f64; 4]> {
     let job = gcode::read_job_json(path)?;
     let s = job
         .sheets
         .iter()
         .find(|s| s.index == sheet)
         .with_context(|| format!("{} has no sheet {sheet}", path.display()))?;
-    let off = machine.sheet_offset_mm(s.width_mm, s.height_mm);
-    let mut b = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    for part in &s.parts {
-        for op in buoyant::layout::job::Operation::ORDER {
-            for pl in part.paths(op) {
-                for p in &pl.points {
-                    let q = [p[0] + off[0], p[1] + off[1]];
-                    b = [
-                        b[0].min(q[0]),
-                        b[1].min(q[1]),
-                        b[2].max(q[0]),
-                        b[3].max(q[1]),
-                    ];
-                }
-            }
-        }
-    }
-    anyhow::ensure!(
-        b[0].is_finite(),
-        "sheet {sheet} of {} has no paths",
-        path.display()
-    );
-    Ok(b)
+    machine
+        .sheet_bbox_mm(s)
+        .with_context(|| format!("sheet {sheet} of {} has no paths", path.display()))
 }
 
 /// Open the port (real or simulated), stream, print the summary (and the simulator's account).

@@ -17,6 +17,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::catalog::Entry;
+use crate::layout::job::{Operation, Sheet};
 use crate::profiles::{LaserSettings, SheetMaterial};
 use crate::{Error, Result};
 
@@ -163,6 +164,34 @@ pub struct Machine {
 }
 
 impl Machine {
+    /// Bounding box `[min_x, min_y, max_x, max_y]` (mm, machine coordinates) of every path of a
+    /// job sheet as placed on this bed; `None` when the sheet has no paths.
+    pub fn sheet_bbox_mm(&self, sheet: &Sheet) -> Option<[f64; 4]> {
+        let off = self.sheet_offset_mm(sheet.width_mm, sheet.height_mm);
+        let mut b = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for part in &sheet.parts {
+            for op in Operation::ORDER {
+                for pl in part.paths(op) {
+                    for p in &pl.points {
+                        let q = [p[0] + off[0], p[1] + off[1]];
+                        b = [
+                            b[0].min(q[0]),
+                            b[1].min(q[1]),
+                            b[2].max(q[0]),
+                            b[3].max(q[1]),
+                        ];
+                    }
+                }
+            }
+        }
+        b[0].is_finite().then_some(b)
+    }
+
     /// Bed bounds in machine coordinates `[min_x, min_y, max_x, max_y]` (mm), from the origin corner.
     pub fn bed_bounds_mm(&self) -> [f64; 4] {
         let (w, h) = (self.bed.width_mm, self.bed.height_mm);

@@ -397,45 +397,7 @@ pub fn write_sheet(
         travel_mm: 0.0,
         context: format!("sheet {}", sheet.index),
     };
-    // Deeper parts first (part-in-part), then nearest neighbour within a depth.
-    let mut remaining: Vec<&JobPart> = sheet.parts.iter().collect();
-    remaining.sort_by(|a, b| b.nest_depth.cmp(&a.nest_depth).then(a.id.cmp(&b.id)));
-    while !remaining.is_empty() {
-        let depth = remaining[0].nest_depth;
-        let (k, _) = remaining
-            .iter()
-            .enumerate()
-            .take_while(|(_, p)| p.nest_depth == depth)
-            .map(|(i, p)| (i, part_entry_distance(p, off, e.pos)))
-            .fold(
-                (0, f64::INFINITY),
-                |best, c| if c.1 < best.1 { c } else { best },
-            );
-        let part = remaining.remove(k);
-        for op in Operation::ORDER {
-            let pass = settings_for(op, laser);
-            let mut todo: Vec<&Polyline> = part
-                .paths(op)
-                .iter()
-                .filter(|p| p.points.len() >= 2)
-                .collect();
-            while !todo.is_empty() {
-                let (i, (_, start, rev)) = todo
-                    .iter()
-                    .enumerate()
-                    .map(|(i, p)| (i, best_entry(p, off, e.pos)))
-                    .fold((0, (f64::INFINITY, 0, false)), |best, c| {
-                        if c.1.0 < best.1.0 { c } else { best }
-                    });
-                let p = todo.remove(i);
-                let pts = oriented(p, off, start, rev);
-                for &q in &pts {
-                    e.check(q, &part.id, op)?;
-                }
-                e.path(&pts, p.closed, &pass);
-            }
-        }
-    }
+    e.parts(sheet, off, laser)?;
     let body_end = e.pos;
     let estimated = estimate_time_s(&e.moves, machine.acceleration_mm_s2)
         + estimate_time_s(
@@ -447,56 +409,13 @@ pub fn write_sheet(
             machine.acceleration_mm_s2,
         );
 
+    let header = header_lines(job_name, material, sheet, sheet_count, estimated, &e);
     let mut text = String::new();
-    let mut push = |s: &str| {
-        debug_assert!(s.len() <= MAX_LINE_CHARS, "line too long: {s}");
-        text.push_str(s);
+    for l in header.iter().chain(&e.lines).chain(&footer_lines(machine)) {
+        debug_assert!(l.len() <= MAX_LINE_CHARS, "line too long: {l}");
+        text.push_str(l);
         text.push('\n');
-    };
-    push(&format!("; buoyant job {}", clean(job_name, 60)));
-    push(&format!(
-        "; sheet {} of {sheet_count}, material {}",
-        sheet.index,
-        clean(material, 40)
-    ));
-    push(&format!("; machine {}", clean(&machine.name, 60)));
-    push(&format!(
-        "; requires GRBL settings $32={} (laser mode), $30={} (S max)",
-        u8::from(machine.laser_mode_required),
-        num(machine.s_max)
-    ));
-    push(&format!(
-        "; G0 runs at $110/$111 = {} mm/min; paths as given (kerf by layout)",
-        num(machine.travel_feed_mm_min)
-    ));
-    let mut est = String::new();
-    let _ = write!(
-        est,
-        "; estimated time {} ({} s), laser {} mm, travel {} mm",
-        format_duration(estimated),
-        estimated.round(),
-        e.laser_mm.round(),
-        e.travel_mm.round()
-    );
-    push(&est);
-    push("G21 G90 G17 G94");
-    push("M5 S0");
-    push(&format!("{} S0", machine.power_mode.word()));
-    if let Some(a) = &machine.air_assist {
-        push(a.on.trim());
     }
-    for l in &e.lines {
-        push(l);
-    }
-    match &machine.air_assist {
-        Some(a) if a.off.trim() != "M9" => {
-            push(a.off.trim());
-            push("M9 M5 S0");
-        }
-        _ => push("M9 M5 S0"),
-    }
-    push("G0 X0 Y0");
-    push("M2");
     Ok(SheetGcode {
         sheet_index: sheet.index,
         text,
@@ -504,6 +423,123 @@ pub fn write_sheet(
         laser_length_mm: e.laser_mm,
         travel_length_mm: e.travel_mm + dist(body_end, [0.0, 0.0]),
     })
+}
+
+/// The header of a sheet program: comments (job, sheet, machine, required settings, the
+/// `estimated_s` and lengths of `e`), then units and modes, laser off, the power mode at S0 and
+/// air assist on.
+fn header_lines(
+    job_name: &str,
+    material: &str,
+    sheet: &Sheet,
+    sheet_count: usize,
+    estimated_s: f64,
+    e: &Emitter,
+) -> Vec<String> {
+    let machine = e.machine;
+    let mut est = String::new();
+    let _ = write!(
+        est,
+        "; estimated time {} ({} s), laser {} mm, travel {} mm",
+        format_duration(estimated_s),
+        estimated_s.round(),
+        e.laser_mm.round(),
+        e.travel_mm.round()
+    );
+    let mut lines = vec![
+        format!("; buoyant job {}", clean(job_name, 60)),
+        format!(
+            "; sheet {} of {sheet_count}, material {}",
+            sheet.index,
+            clean(material, 40)
+        ),
+        format!("; machine {}", clean(&machine.name, 60)),
+        format!(
+            "; requires GRBL settings $32={} (laser mode), $30={} (S max)",
+            u8::from(machine.laser_mode_required),
+            num(machine.s_max)
+        ),
+        format!(
+            "; G0 runs at $110/$111 = {} mm/min; paths as given (kerf by layout)",
+            num(machine.travel_feed_mm_min)
+        ),
+        est,
+        "G21 G90 G17 G94".to_string(),
+        "M5 S0".to_string(),
+        format!("{} S0", machine.power_mode.word()),
+    ];
+    if let Some(a) = &machine.air_assist {
+        lines.push(a.on.trim().to_string());
+    }
+    lines
+}
+
+/// The footer: air assist off, laser off, back to the origin, program end.
+fn footer_lines(machine: &Machine) -> Vec<String> {
+    let mut lines = Vec::new();
+    match &machine.air_assist {
+        Some(a) if a.off.trim() != "M9" => {
+            lines.push(a.off.trim().to_string());
+            lines.push("M9 M5 S0".to_string());
+        }
+        _ => lines.push("M9 M5 S0".to_string()),
+    }
+    lines.push("G0 X0 Y0".to_string());
+    lines.push("M2".to_string());
+    lines
+}
+
+impl Emitter<'_> {
+    /// Every part of `sheet` (offset `off` into machine coordinates): deeper parts first
+    /// (part-in-part), then nearest neighbour within a depth.
+    fn parts(&mut self, sheet: &Sheet, off: [f64; 2], laser: &LaserSettings) -> Result<()> {
+        let mut remaining: Vec<&JobPart> = sheet.parts.iter().collect();
+        remaining.sort_by(|a, b| b.nest_depth.cmp(&a.nest_depth).then(a.id.cmp(&b.id)));
+        while !remaining.is_empty() {
+            let depth = remaining[0].nest_depth;
+            let (k, _) = remaining
+                .iter()
+                .enumerate()
+                .take_while(|(_, p)| p.nest_depth == depth)
+                .map(|(i, p)| (i, part_entry_distance(p, off, self.pos)))
+                .fold(
+                    (0, f64::INFINITY),
+                    |best, c| if c.1 < best.1 { c } else { best },
+                );
+            let part = remaining.remove(k);
+            self.part(part, off, laser)?;
+        }
+        Ok(())
+    }
+
+    /// The paths of one part, operation by operation, each time the nearest path next; every
+    /// point is checked against the bed first.
+    fn part(&mut self, part: &JobPart, off: [f64; 2], laser: &LaserSettings) -> Result<()> {
+        for op in Operation::ORDER {
+            let pass = settings_for(op, laser);
+            let mut todo: Vec<&Polyline> = part
+                .paths(op)
+                .iter()
+                .filter(|p| p.points.len() >= 2)
+                .collect();
+            while !todo.is_empty() {
+                let (i, (_, start, rev)) = todo
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| (i, best_entry(p, off, self.pos)))
+                    .fold((0, (f64::INFINITY, 0, false)), |best, c| {
+                        if c.1.0 < best.1.0 { c } else { best }
+                    });
+                let p = todo.remove(i);
+                let pts = oriented(p, off, start, rev);
+                for &q in &pts {
+                    self.check(q, &part.id, op)?;
+                }
+                self.path(&pts, p.closed, &pass);
+            }
+        }
+        Ok(())
+    }
 }
 
 /// G-code for every sheet of `job` on `machine`, with laser settings from the job's material in `catalog`.

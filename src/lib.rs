@@ -6,7 +6,7 @@
 //! 2. [`physics`]: a posed mesh at a waterline -> [`physics::hydrostatics::Hydrostatics`]; the
 //!    buoyancy LP shared by both fabrication paths, equilibrium and stability.
 //! 3. [`design`] (plywood): posed mesh -> slices -> watertight regions -> fill plan (LP, loading) ->
-//!    [`design::DesignFile`]. [`print`] is the 3D-printing path beside it: posed mesh -> voxels ->
+//!    [`design::DesignFile`]. [`mod@print`] is the 3D-printing path beside it: posed mesh -> voxels ->
 //!    hollowed STL.
 //! 4. [`layout`]: design -> parts (struts, strips, labels, kerf) -> sheet layouts (nesting) ->
 //!    [`layout::job::Job`], the ordered cuts.

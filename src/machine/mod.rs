@@ -9,6 +9,7 @@
 
 pub mod gcode;
 pub mod grbl_sim;
+pub mod motion;
 pub mod port;
 pub mod stream;
 

@@ -1,8 +1,8 @@
 //! The planner: blocks and their timing (GRBL's junction-deviation planner), starting and finishing
 //! motion, and the protocol main loop that feeds parsed lines into it.
 
-use crate::machine::gcode::{PlanBlock, block_time_s, junction_speed_mm_s, plan_speeds};
 use crate::machine::grbl_sim::{Block, Exec, Grbl, Modal, Pending};
+use crate::machine::motion::{PlanBlock, block_time_s, junction_speed_mm_s, plan_speeds};
 
 impl Block {
     fn len(&self) -> f64 {

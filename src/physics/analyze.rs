@@ -4,9 +4,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::mesh::pose::{self, PoseSpec, Waterline};
-use crate::mesh::{self, Units};
-use crate::physics::hydrostatics::{self, Hydrostatics};
+use crate::mesh::pose::{self, PoseSpec, PosedMesh, Waterline};
+use crate::mesh::{self, LoadedMesh, Units};
+use crate::physics::hydrostatics::{self, Hydrostatics, SolidMass};
 use crate::util::timings::Timings;
 use crate::{Error, Result};
 
@@ -113,6 +113,24 @@ pub fn analyze(path: &Path, opts: &AnalyzeOptions, timings: &mut Timings) -> Res
     timings.lap("load + weld + validate");
     let posed = pose::pose(&loaded.mesh, &opts.pose)?;
     timings.lap("pose");
+    check_densities(opts)?;
+    let m = posed.mesh();
+    let solid = opts.density_g_cm3.map(|d| hydrostatics::solid_mass(m, d));
+    let eq_h = solid.and_then(|s| {
+        hydrostatics::equilibrium_waterline_mm(m, s.mass_g, opts.fluid_density_g_cm3)
+    });
+    let h = waterline_to_analyze(path, opts, &posed, solid, eq_h)?;
+    let hs: Hydrostatics = hydrostatics::hydrostatics(m, h);
+    timings.lap("hydrostatics");
+    let mut r = AnalyzeReport::of_hydrostatics(path, opts, loaded, &posed, &hs, eq_h);
+    if let Some(s) = solid {
+        r.add_solid(&s, &hs, posed.height_mm());
+    }
+    Ok(r)
+}
+
+/// Refuse a fluid or model density that is not a positive number.
+fn check_densities(opts: &AnalyzeOptions) -> Result<()> {
     if !(opts.fluid_density_g_cm3 > 0.0 && opts.fluid_density_g_cm3.is_finite()) {
         return Err(Error::Invalid(format!(
             "--fluid-density {} must be a positive density in g/cm3",
@@ -126,77 +144,95 @@ pub fn analyze(path: &Path, opts: &AnalyzeOptions, timings: &mut Timings) -> Res
             "--density {d} must be a positive density in g/cm3"
         )));
     }
-    let m = posed.mesh();
-    let solid = opts.density_g_cm3.map(|d| hydrostatics::solid_mass(m, d));
-    let eq_h = solid.and_then(|s| {
-        hydrostatics::equilibrium_waterline_mm(m, s.mass_g, opts.fluid_density_g_cm3)
-    });
-    let h = match (opts.waterline, eq_h, solid) {
-        (Some(w), _, _) => w.resolve_mm(posed.height_mm()),
-        (None, Some(h), _) => h,
-        (None, None, Some(s)) => {
-            return Err(Error::Invalid(format!(
-                "{}: as a uniform solid of {} g/cm3 ({:.1} g) it sinks: fully submerged it displaces only \
-                 {:.1} g of fluid; give --waterline to analyze a pose anyway",
-                path.display(),
-                opts.density_g_cm3.unwrap_or_default(),
-                s.mass_g,
-                hydrostatics::hydrostatics(m, posed.height_mm() * 2.0).displaced_volume_mm3
-                    * opts.fluid_density_g_cm3
-                    / 1000.0
-            )));
+    Ok(())
+}
+
+/// The waterline (mm): the one requested, else where the uniform `solid` floats (`eq_h`); an
+/// error when it sinks or neither is given.
+fn waterline_to_analyze(
+    path: &Path,
+    opts: &AnalyzeOptions,
+    posed: &PosedMesh,
+    solid: Option<SolidMass>,
+    eq_h: Option<f64>,
+) -> Result<f64> {
+    match (opts.waterline, eq_h, solid) {
+        (Some(w), _, _) => Ok(w.resolve_mm(posed.height_mm())),
+        (None, Some(h), _) => Ok(h),
+        (None, None, Some(s)) => Err(Error::Invalid(format!(
+            "{}: as a uniform solid of {} g/cm3 ({:.1} g) it sinks: fully submerged it displaces only \
+             {:.1} g of fluid; give --waterline to analyze a pose anyway",
+            path.display(),
+            opts.density_g_cm3.unwrap_or_default(),
+            s.mass_g,
+            hydrostatics::hydrostatics(posed.mesh(), posed.height_mm() * 2.0).displaced_volume_mm3
+                * opts.fluid_density_g_cm3
+                / 1000.0
+        ))),
+        (None, _, None) => Err(Error::Invalid(
+            "give --waterline (e.g. 35mm or 40%), or --density to find where the model floats"
+                .into(),
+        )),
+    }
+}
+
+impl AnalyzeReport {
+    /// The report of the mesh and its hydrostatics `hs`, without the uniform solid's figures.
+    fn of_hydrostatics(
+        path: &Path,
+        opts: &AnalyzeOptions,
+        loaded: LoadedMesh,
+        posed: &PosedMesh,
+        hs: &Hydrostatics,
+        eq_h: Option<f64>,
+    ) -> AnalyzeReport {
+        let m = posed.mesh();
+        let (vol, _) = m.volume_and_centroid();
+        let v = hs.displaced_volume_mm3;
+        let wp = hs.waterplane;
+        let per_v = |i: f64| if v > 0.0 { i / v } else { 0.0 };
+        let displaced_mass_g = v * opts.fluid_density_g_cm3 / 1000.0;
+        AnalyzeReport {
+            mesh: path.display().to_string(),
+            triangles: loaded.triangles_read,
+            vertices: m.vertices().len(),
+            shells: m.shell_count(),
+            warnings: loaded.warnings,
+            posed_height_mm: posed.height_mm(),
+            waterline_mm: hs.waterline_mm,
+            submerged: hs.submerged,
+            displaced_volume_mm3: v,
+            center_of_buoyancy_mm: hs.center_of_buoyancy_mm,
+            waterplane_area_mm2: wp.area_mm2,
+            center_of_roll_mm: wp.center_of_roll_mm,
+            ixx_mm4: wp.ixx_mm4,
+            iyy_mm4: wp.iyy_mm4,
+            ixy_mm4: wp.ixy_mm4,
+            i_min_mm4: wp.i_min_mm4,
+            i_min_axis: wp.i_min_axis,
+            bm_min_mm: hs.bm_min_mm,
+            bm_t_mm: per_v(wp.ixx_mm4),
+            bm_l_mm: per_v(wp.iyy_mm4),
+            metacenter_z_mm: hs.metacenter_z_mm,
+            displaced_mass_g,
+            material_volume_mm3: vol,
+            material_below_volume_mm3: hs.material_below_volume_mm3,
+            cavity_volume_mm3: hs.cavity_volume_mm3,
+            fluid_density_g_cm3: opts.fluid_density_g_cm3,
+            density_g_cm3: opts.density_g_cm3,
+            mass_g: None,
+            center_of_gravity_mm: None,
+            gm_min_mm: None,
+            mass_excess_pct: None,
+            cg_offset_mm: None,
+            stable_equilibrium: None,
+            equilibrium_waterline_mm: eq_h,
         }
-        (None, _, None) => {
-            return Err(Error::Invalid(
-                "give --waterline (e.g. 35mm or 40%), or --density to find where the model floats"
-                    .into(),
-            ));
-        }
-    };
-    let hs: Hydrostatics = hydrostatics::hydrostatics(m, h);
-    timings.lap("hydrostatics");
-    let (vol, _) = m.volume_and_centroid();
-    let v = hs.displaced_volume_mm3;
-    let wp = hs.waterplane;
-    let per_v = |i: f64| if v > 0.0 { i / v } else { 0.0 };
-    let displaced_mass_g = v * opts.fluid_density_g_cm3 / 1000.0;
-    let mut r = AnalyzeReport {
-        mesh: path.display().to_string(),
-        triangles: loaded.triangles_read,
-        vertices: m.vertices().len(),
-        shells: m.shell_count(),
-        warnings: loaded.warnings,
-        posed_height_mm: posed.height_mm(),
-        waterline_mm: h,
-        submerged: hs.submerged,
-        displaced_volume_mm3: v,
-        center_of_buoyancy_mm: hs.center_of_buoyancy_mm,
-        waterplane_area_mm2: wp.area_mm2,
-        center_of_roll_mm: wp.center_of_roll_mm,
-        ixx_mm4: wp.ixx_mm4,
-        iyy_mm4: wp.iyy_mm4,
-        ixy_mm4: wp.ixy_mm4,
-        i_min_mm4: wp.i_min_mm4,
-        i_min_axis: wp.i_min_axis,
-        bm_min_mm: hs.bm_min_mm,
-        bm_t_mm: per_v(wp.ixx_mm4),
-        bm_l_mm: per_v(wp.iyy_mm4),
-        metacenter_z_mm: hs.metacenter_z_mm,
-        displaced_mass_g,
-        material_volume_mm3: vol,
-        material_below_volume_mm3: hs.material_below_volume_mm3,
-        cavity_volume_mm3: hs.cavity_volume_mm3,
-        fluid_density_g_cm3: opts.fluid_density_g_cm3,
-        density_g_cm3: opts.density_g_cm3,
-        mass_g: None,
-        center_of_gravity_mm: None,
-        gm_min_mm: None,
-        mass_excess_pct: None,
-        cg_offset_mm: None,
-        stable_equilibrium: None,
-        equilibrium_waterline_mm: eq_h,
-    };
-    if let Some(s) = solid {
+    }
+
+    /// Fill in the uniform solid's mass, C_G, GM and equilibrium check (model `height_mm`).
+    fn add_solid(&mut self, s: &SolidMass, hs: &Hydrostatics, height_mm: f64) {
+        let displaced_mass_g = self.displaced_mass_g;
         let g = s.center_of_gravity_mm;
         let cb = hs.center_of_buoyancy_mm;
         let gm = hs.metacenter_z_mm - g[2];
@@ -206,23 +242,28 @@ pub fn analyze(path: &Path, opts: &AnalyzeOptions, timings: &mut Timings) -> Res
             f64::INFINITY
         };
         let off = ((g[0] - cb[0]).powi(2) + (g[1] - cb[1]).powi(2)).sqrt();
-        r.mass_g = Some(s.mass_g);
-        r.center_of_gravity_mm = Some(g);
-        r.gm_min_mm = Some(gm);
-        r.mass_excess_pct = Some(excess);
-        r.cg_offset_mm = Some(off);
-        r.stable_equilibrium =
-            Some(excess.abs() < 0.1 && off < 1e-3 * posed.height_mm() && gm > 0.0);
+        self.mass_g = Some(s.mass_g);
+        self.center_of_gravity_mm = Some(g);
+        self.gm_min_mm = Some(gm);
+        self.mass_excess_pct = Some(excess);
+        self.cg_offset_mm = Some(off);
+        self.stable_equilibrium = Some(excess.abs() < 0.1 && off < 1e-3 * height_mm && gm > 0.0);
     }
-    Ok(r)
-}
 
-impl AnalyzeReport {
     /// The report as a readable table.
     pub fn render(&self) -> String {
         let mut s = String::new();
-        let v3 = |p: [f64; 3]| format!("({:.3}, {:.3}, {:.3})", p[0], p[1], p[2]);
-        let mut row = |k: &str, v: String| s += &format!("  {k:<34} {v}\n");
+        self.render_hydrostatics(&mut s);
+        self.render_solid(&mut s);
+        for w in &self.warnings {
+            s += &format!("warning: {w}\n");
+        }
+        s
+    }
+
+    /// The rows of the mesh and its hydrostatics.
+    fn render_hydrostatics(&self, s: &mut String) {
+        let mut row = |k: &str, v: String| row_to(s, k, v);
         row(
             "mesh",
             format!(
@@ -302,46 +343,58 @@ impl AnalyzeReport {
             "material volume",
             format!("{:.4} mm3", self.material_volume_mm3),
         );
-        if let (Some(d), Some(m), Some(g), Some(gm)) = (
+    }
+
+    /// The rows of the uniform solid, when its density is known.
+    fn render_solid(&self, s: &mut String) {
+        let (Some(d), Some(m), Some(g), Some(gm)) = (
             self.density_g_cm3,
             self.mass_g,
             self.center_of_gravity_mm,
             self.gm_min_mm,
-        ) {
-            row(
-                "solid density",
-                format!("{d} g/cm3 (fluid {} g/cm3)", self.fluid_density_g_cm3),
-            );
-            row("mass", format!("{m:.3} g"));
-            row("centre of gravity", format!("{} mm", v3(g)));
-            row(
-                "GM_min = z_M - z_G",
-                format!(
-                    "{gm:.4} mm ({})",
-                    if gm > 0.0 { "stable" } else { "unstable" }
-                ),
-            );
-            if let (Some(x), Some(off)) = (self.mass_excess_pct, self.cg_offset_mm) {
-                row("mass vs displaced", format!("{x:+.3} %"));
-                row("C_G off the vertical through C_B", format!("{off:.3} mm"));
-            }
-            match self.equilibrium_waterline_mm {
-                Some(h) => row(
-                    "floats (this orientation) at",
-                    format!("waterline {h:.4} mm"),
-                ),
-                None => row("floats (this orientation) at", "never: it sinks".into()),
-            }
-            if let Some(ok) = self.stable_equilibrium {
-                row(
-                    "stable equilibrium at this pose",
-                    if ok { "yes".into() } else { "no".into() },
-                );
-            }
+        ) else {
+            return;
+        };
+        let mut row = |k: &str, v: String| row_to(s, k, v);
+        row(
+            "solid density",
+            format!("{d} g/cm3 (fluid {} g/cm3)", self.fluid_density_g_cm3),
+        );
+        row("mass", format!("{m:.3} g"));
+        row("centre of gravity", format!("{} mm", v3(g)));
+        row(
+            "GM_min = z_M - z_G",
+            format!(
+                "{gm:.4} mm ({})",
+                if gm > 0.0 { "stable" } else { "unstable" }
+            ),
+        );
+        if let (Some(x), Some(off)) = (self.mass_excess_pct, self.cg_offset_mm) {
+            row("mass vs displaced", format!("{x:+.3} %"));
+            row("C_G off the vertical through C_B", format!("{off:.3} mm"));
         }
-        for w in &self.warnings {
-            s += &format!("warning: {w}\n");
+        match self.equilibrium_waterline_mm {
+            Some(h) => row(
+                "floats (this orientation) at",
+                format!("waterline {h:.4} mm"),
+            ),
+            None => row("floats (this orientation) at", "never: it sinks".into()),
         }
-        s
+        if let Some(ok) = self.stable_equilibrium {
+            row(
+                "stable equilibrium at this pose",
+                if ok { "yes".into() } else { "no".into() },
+            );
+        }
     }
+}
+
+/// One table row: the key padded to a column, then the value.
+fn row_to(s: &mut String, k: &str, v: String) {
+    *s += &format!("  {k:<34} {v}\n");
+}
+
+/// A point as `(x, y, z)` to three decimals.
+fn v3(p: [f64; 3]) -> String {
+    format!("({:.3}, {:.3}, {:.3})", p[0], p[1], p[2])
 }

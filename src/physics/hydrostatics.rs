@@ -124,245 +124,94 @@ struct Loop {
     bbox: [f64; 4],
 }
 
+impl Loop {
+    /// The loop through `pts`, starting at the segment of `face`.
+    fn new(pts: Vec<[f64; 2]>, face: u32) -> Loop {
+        let area = AreaMoments::of_ring(&pts);
+        let mut bbox = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for p in &pts {
+            bbox[0] = bbox[0].min(p[0]);
+            bbox[1] = bbox[1].min(p[1]);
+            bbox[2] = bbox[2].max(p[0]);
+            bbox[3] = bbox[3].max(p[1]);
+        }
+        Loop {
+            pts,
+            face,
+            area,
+            bbox,
+        }
+    }
+}
+
+/// A mixed face's waterline segment: (entry point, face across the exit edge).
+type Segment = ([f64; 2], u32);
+
+/// The mesh cut by the water plane: vertices relative to the reference point, and which lie below.
+struct Cut<'a> {
+    faces: &'a [[u32; 3]],
+    nbrs: &'a [[u32; 3]],
+    below: Vec<bool>,
+    rel: Vec<[f64; 3]>,
+}
+
+/// The faces clipped to their below-water part.
+struct Clipped {
+    /// Per-face moments of the clipped part about the reference point.
+    face_m: Vec<Moments>,
+    /// Faces with a part below the water.
+    active: Vec<bool>,
+    /// For mixed faces: (entry point, face across the exit edge).
+    seg: Vec<Option<Segment>>,
+    /// Whether any face crosses the plane (so there are waterline loops).
+    any_mixed: bool,
+}
+
+/// Surface components: faces joined across edges, the plane regions joined along the loops.
+struct Components {
+    /// Component label per node (faces, the open water, one per hole region).
+    labels: Vec<u32>,
+    /// Number of components.
+    count: usize,
+    /// Per loop: the node of the plane region outside the section it borders.
+    region_node: Vec<u32>,
+    /// Label of the component holding the open water surface.
+    water: usize,
+}
+
+/// Which components bound the surrounding water.
+struct Classes {
+    /// Per component: whether its faces border the surrounding water (so they bound D).
+    borders_water: Vec<bool>,
+    /// Number of dry cavity components.
+    cavities: usize,
+}
+
 /// Hydrostatics of `mesh` (posed frame) with the water surface at z = `waterline_mm`.
 ///
 /// A vertex exactly on the plane counts as above it (the answer is that of h - 0, which keeps the
 /// loops closed); the geometry itself uses the exact plane.
 pub fn hydrostatics(mesh: &Mesh, waterline_mm: f64) -> Hydrostatics {
     let h = waterline_mm;
-    let verts = mesh.vertices();
-    let faces = mesh.faces();
-    let nbrs = mesh.neighbors();
-    let nf = faces.len();
-    let (lo, hi) = bounds_of(verts);
+    let (lo, hi) = bounds_of(mesh.vertices());
     // Reference point on the water plane: caps contribute nothing to volume integrals about it.
     let o = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), h];
-    let below: Vec<bool> = verts.iter().map(|p| p[2] < h).collect();
-    let rel: Vec<[f64; 3]> = verts.iter().map(|&p| sub(p, o)).collect();
-    let cross_pt = |a: u32, b: u32| -> [f64; 3] {
-        let (l, u) = if below[a as usize] { (a, b) } else { (b, a) };
-        let (pl, pu) = (rel[l as usize], rel[u as usize]);
-        let t = (0.0 - pl[2]) / (pu[2] - pl[2]);
-        [
-            pl[0] + t * (pu[0] - pl[0]),
-            pl[1] + t * (pu[1] - pl[1]),
-            0.0,
-        ]
+    let cut = Cut::new(mesh, o);
+    let clip = cut.clip_faces();
+    let loops = if clip.any_mixed {
+        chain_loops(&clip.seg)
+    } else {
+        Vec::new()
     };
-
-    // Per-face clipped moments, surface unions, and the waterline segment of mixed faces.
-    let mut face_m = vec![Moments::default(); nf];
-    let mut active = vec![false; nf];
-    let open_water = nf as u32;
-    // For mixed faces: (entry point, face across the exit edge).
-    let mut seg: Vec<Option<([f64; 2], u32)>> = vec![None; nf];
-    let mut any_mixed = false;
-    for f in 0..nf {
-        let t = faces[f];
-        let b = [
-            below[t[0] as usize],
-            below[t[1] as usize],
-            below[t[2] as usize],
-        ];
-        let nb = b.iter().filter(|&&x| x).count();
-        if nb == 0 {
-            continue;
-        }
-        active[f] = true;
-        let mut m = Moments::default();
-        if nb == 3 {
-            m.add_tet(rel[t[0] as usize], rel[t[1] as usize], rel[t[2] as usize]);
-        } else {
-            any_mixed = true;
-            let mut poly: Vec<[f64; 3]> = Vec::with_capacity(4);
-            let mut entry = [0.0; 2];
-            let mut exit_nb = u32::MAX;
-            for k in 0..3 {
-                let (a, c) = (t[k], t[(k + 1) % 3]);
-                if b[k] {
-                    poly.push(rel[a as usize]);
-                }
-                if b[k] != b[(k + 1) % 3] {
-                    let p = cross_pt(a, c);
-                    poly.push(p);
-                    if b[k] {
-                        exit_nb = nbrs[f][k];
-                    } else {
-                        entry = [p[0], p[1]];
-                    }
-                }
-            }
-            for i in 1..poly.len() - 1 {
-                m.add_tet(poly[0], poly[i], poly[i + 1]);
-            }
-            seg[f] = Some((entry, exit_nb));
-        }
-        face_m[f] = m;
-    }
-
-    // Chain segments into loops.
-    let mut loops: Vec<Loop> = Vec::new();
-    if any_mixed {
-        let mut seen = vec![false; nf];
-        for f0 in 0..nf {
-            if seen[f0] || seg[f0].is_none() {
-                continue;
-            }
-            let mut pts = Vec::new();
-            let mut f = f0;
-            while !seen[f] {
-                seen[f] = true;
-                let (p, next) =
-                    seg[f].expect("a mixed face's neighbour across its exit edge is mixed");
-                pts.push(p);
-                f = next as usize;
-            }
-            let area = AreaMoments::of_ring(&pts);
-            let mut bbox = [
-                f64::INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::NEG_INFINITY,
-            ];
-            for p in &pts {
-                bbox[0] = bbox[0].min(p[0]);
-                bbox[1] = bbox[1].min(p[1]);
-                bbox[2] = bbox[2].max(p[0]);
-                bbox[3] = bbox[3].max(p[1]);
-            }
-            loops.push(Loop {
-                pts,
-                face: f0 as u32,
-                area,
-                bbox,
-            });
-        }
-    }
-
-    // The plane region outside the section that each loop borders: the open water, or the
-    // inside of the nearest enclosing clockwise (hole) loop.
-    let mut region_node: Vec<u32> = Vec::with_capacity(loops.len());
-    let mut hole_node = vec![u32::MAX; loops.len()];
-    let mut extra = 0u32;
-    for (i, l) in loops.iter().enumerate() {
-        if l.area.0[0] < 0.0 {
-            hole_node[i] = open_water + 1 + extra;
-            extra += 1;
-        }
-    }
-    // Nodes: faces, the open water, one per hole region. Faces join across edges with a
-    // below-water part.
-    let mut dsu = Dsu::new(nf + 1 + extra as usize);
-    for f in 0..nf {
-        if !active[f] {
-            continue;
-        }
-        let t = faces[f];
-        for k in 0..3 {
-            if below[t[k] as usize] || below[t[(k + 1) % 3] as usize] {
-                dsu.union(f as u32, nbrs[f][k]);
-            }
-        }
-    }
-    for (i, l) in loops.iter().enumerate() {
-        let node = if hole_node[i] != u32::MAX {
-            hole_node[i]
-        } else {
-            match enclosing_loop(&loops, i) {
-                Some(e) if hole_node[e] != u32::MAX => hole_node[e],
-                _ => open_water,
-            }
-        };
-        region_node.push(node);
-        dsu.union(l.face, node);
-    }
-    let (labels, ncomp) = dsu.labels();
-
-    // Classify components.
-    let mut comp_m = vec![Moments::default(); ncomp];
-    for f in 0..nf {
-        if active[f] {
-            comp_m[labels[f] as usize].add(&face_m[f]);
-        }
-    }
-    let water_label = labels[open_water as usize] as usize;
-    let has_face = {
-        let mut v = vec![false; ncomp];
-        for f in 0..nf {
-            if active[f] {
-                v[labels[f] as usize] = true;
-            }
-        }
-        v
-    };
-    // Negative volume about the water side: the component encloses water-free space of its own.
-    let is_cavity: Vec<bool> = (0..ncomp)
-        .map(|c| c != water_label && has_face[c] && comp_m[c].v < 0.0)
-        .collect();
-    let mut borders_water = vec![false; ncomp];
-    borders_water[water_label] = true;
-    let cavity_tris = |c: usize| -> Vec<[[f64; 3]; 3]> {
-        let mut out = Vec::new();
-        for f in 0..nf {
-            if active[f] && labels[f] as usize == c {
-                clipped_triangles(faces[f], &rel, &below, &mut out);
-            }
-        }
-        out
-    };
-    let cavity_list: Vec<usize> = (0..ncomp).filter(|&c| is_cavity[c]).collect();
-    let mut cavity_cache: Vec<Option<Vec<[[f64; 3]; 3]>>> = vec![None; ncomp];
-    for c in 0..ncomp {
-        if c == water_label || !has_face[c] || is_cavity[c] {
-            continue;
-        }
-        // A closed part with water around it: does a dry cavity enclose it?
-        let probe = (0..nf)
-            .find(|&f| active[f] && labels[f] as usize == c)
-            .map(|f| {
-                let mut tris = Vec::new();
-                clipped_triangles(faces[f], &rel, &below, &mut tris);
-                let t = tris[0];
-                [
-                    (t[0][0] + t[1][0] + t[2][0]) / 3.0,
-                    (t[0][1] + t[1][1] + t[2][1]) / 3.0,
-                    (t[0][2] + t[1][2] + t[2][2]) / 3.0,
-                ]
-            })
-            .expect("component has a face");
-        let mut enclosed = false;
-        for &cv in &cavity_list {
-            let tris = cavity_cache[cv].get_or_insert_with(|| cavity_tris(cv));
-            // Downward rays never meet the cavity's cap, which lies on the water plane above.
-            if vertical_winding(tris.iter().copied(), probe, false) != 0 {
-                enclosed = true;
-                break;
-            }
-        }
-        borders_water[c] = !enclosed;
-    }
-
-    let mut disp = Moments::default();
-    let mut naive = Moments::default();
-    for f in 0..nf {
-        if !active[f] {
-            continue;
-        }
-        naive.add(&face_m[f]);
-        if borders_water[labels[f] as usize] {
-            disp.add(&face_m[f]);
-        }
-    }
-
-    let mut wp = AreaMoments::default();
-    for (i, l) in loops.iter().enumerate() {
-        if borders_water[labels[region_node[i] as usize] as usize] {
-            for k in 0..6 {
-                wp.0[k] += l.area.0[k];
-            }
-        }
-    }
-    let waterplane = principal(wp, o);
+    let comps = cut.components(&clip, &loops);
+    let classes = cut.classify(&clip, &comps);
+    let (disp, naive) = displaced_moments(&clip, &comps, &classes);
+    let waterplane = principal(waterplane_moments(&loops, &comps, &classes), o);
     let v = disp.v;
     let cb = if v > 0.0 {
         [
@@ -386,11 +235,304 @@ pub fn hydrostatics(mesh: &Mesh, waterline_mm: f64) -> Hydrostatics {
         center_of_buoyancy_mm: cb,
         material_below_volume_mm3: naive.v,
         cavity_volume_mm3: v - naive.v,
-        cavities: cavity_list.len(),
+        cavities: classes.cavities,
         waterplane,
         bm_min_mm: bm,
         metacenter_z_mm: cb[2] + bm,
     }
+}
+
+impl<'a> Cut<'a> {
+    /// The cut of `mesh` by the horizontal plane through the reference point `o`.
+    fn new(mesh: &'a Mesh, o: [f64; 3]) -> Cut<'a> {
+        let h = o[2];
+        let verts = mesh.vertices();
+        Cut {
+            faces: mesh.faces(),
+            nbrs: mesh.neighbors(),
+            below: verts.iter().map(|p| p[2] < h).collect(),
+            rel: verts.iter().map(|&p| sub(p, o)).collect(),
+        }
+    }
+
+    /// Where the edge between vertices `a` and `b` (one below, one not) crosses the plane.
+    fn cross_pt(&self, a: u32, b: u32) -> [f64; 3] {
+        let (l, u) = if self.below[a as usize] {
+            (a, b)
+        } else {
+            (b, a)
+        };
+        let (pl, pu) = (self.rel[l as usize], self.rel[u as usize]);
+        let t = (0.0 - pl[2]) / (pu[2] - pl[2]);
+        [
+            pl[0] + t * (pu[0] - pl[0]),
+            pl[1] + t * (pu[1] - pl[1]),
+            0.0,
+        ]
+    }
+
+    /// Per-face clipped moments, and the waterline segment of mixed faces.
+    fn clip_faces(&self) -> Clipped {
+        let nf = self.faces.len();
+        let mut clip = Clipped {
+            face_m: vec![Moments::default(); nf],
+            active: vec![false; nf],
+            seg: vec![None; nf],
+            any_mixed: false,
+        };
+        for f in 0..nf {
+            if let Some((m, seg)) = self.clip_face(f) {
+                clip.active[f] = true;
+                if seg.is_some() {
+                    clip.any_mixed = true;
+                    clip.seg[f] = seg;
+                }
+                clip.face_m[f] = m;
+            }
+        }
+        clip
+    }
+
+    /// Face `f`'s clipped moments and, when it crosses the plane, its waterline segment; `None`
+    /// when it lies wholly above.
+    fn clip_face(&self, f: usize) -> Option<(Moments, Option<Segment>)> {
+        let t = self.faces[f];
+        let (below, rel) = (&self.below, &self.rel);
+        let b = [
+            below[t[0] as usize],
+            below[t[1] as usize],
+            below[t[2] as usize],
+        ];
+        let nb = b.iter().filter(|&&x| x).count();
+        if nb == 0 {
+            return None;
+        }
+        let mut m = Moments::default();
+        if nb == 3 {
+            m.add_tet(rel[t[0] as usize], rel[t[1] as usize], rel[t[2] as usize]);
+            return Some((m, None));
+        }
+        let mut poly: Vec<[f64; 3]> = Vec::with_capacity(4);
+        let mut entry = [0.0; 2];
+        let mut exit_nb = u32::MAX;
+        for k in 0..3 {
+            let (a, c) = (t[k], t[(k + 1) % 3]);
+            if b[k] {
+                poly.push(rel[a as usize]);
+            }
+            if b[k] != b[(k + 1) % 3] {
+                let p = self.cross_pt(a, c);
+                poly.push(p);
+                if b[k] {
+                    exit_nb = self.nbrs[f][k];
+                } else {
+                    entry = [p[0], p[1]];
+                }
+            }
+        }
+        for i in 1..poly.len() - 1 {
+            m.add_tet(poly[0], poly[i], poly[i + 1]);
+        }
+        Some((m, Some((entry, exit_nb))))
+    }
+
+    /// Join the faces across edges with a below-water part, and each loop's face to the plane
+    /// region outside the section that the loop borders: the open water, or the inside of the
+    /// nearest enclosing clockwise (hole) loop.
+    fn components(&self, clip: &Clipped, loops: &[Loop]) -> Components {
+        let nf = self.faces.len();
+        let open_water = nf as u32;
+        let (hole_node, extra) = hole_nodes(loops, open_water);
+        // Nodes: faces, the open water, one per hole region.
+        let mut dsu = Dsu::new(nf + 1 + extra as usize);
+        self.join_faces(&mut dsu, &clip.active);
+        let mut region_node: Vec<u32> = Vec::with_capacity(loops.len());
+        for (i, l) in loops.iter().enumerate() {
+            let node = if hole_node[i] != u32::MAX {
+                hole_node[i]
+            } else {
+                match enclosing_loop(loops, i) {
+                    Some(e) if hole_node[e] != u32::MAX => hole_node[e],
+                    _ => open_water,
+                }
+            };
+            region_node.push(node);
+            dsu.union(l.face, node);
+        }
+        let (labels, count) = dsu.labels();
+        Components {
+            water: labels[open_water as usize] as usize,
+            labels,
+            count,
+            region_node,
+        }
+    }
+
+    /// Union each active face with its neighbours across edges with a below-water part.
+    fn join_faces(&self, dsu: &mut Dsu, active: &[bool]) {
+        for f in 0..self.faces.len() {
+            if !active[f] {
+                continue;
+            }
+            let t = self.faces[f];
+            for k in 0..3 {
+                if self.below[t[k] as usize] || self.below[t[(k + 1) % 3] as usize] {
+                    dsu.union(f as u32, self.nbrs[f][k]);
+                }
+            }
+        }
+    }
+
+    /// Find the dry cavities, and the components that border the surrounding water: the open
+    /// water's, and each closed part with water around it that no cavity encloses.
+    fn classify(&self, clip: &Clipped, comps: &Components) -> Classes {
+        let ncomp = comps.count;
+        let labels = &comps.labels;
+        let water_label = comps.water;
+        let (comp_m, has_face) = component_moments(clip, comps);
+        // Negative volume about the water side: the component encloses water-free space of its own.
+        let is_cavity: Vec<bool> = (0..ncomp)
+            .map(|c| c != water_label && has_face[c] && comp_m[c].v < 0.0)
+            .collect();
+        let mut borders_water = vec![false; ncomp];
+        borders_water[water_label] = true;
+        let cavity_list: Vec<usize> = (0..ncomp).filter(|&c| is_cavity[c]).collect();
+        let mut cavity_cache: Vec<Option<Vec<[[f64; 3]; 3]>>> = vec![None; ncomp];
+        for c in 0..ncomp {
+            if c == water_label || !has_face[c] || is_cavity[c] {
+                continue;
+            }
+            // A closed part with water around it: does a dry cavity enclose it?
+            let probe = self.probe_point(clip, labels, c);
+            let mut enclosed = false;
+            for &cv in &cavity_list {
+                let tris =
+                    cavity_cache[cv].get_or_insert_with(|| self.component_tris(clip, labels, cv));
+                // Downward rays never meet the cavity's cap, which lies on the water plane above.
+                if vertical_winding(tris.iter().copied(), probe, false) != 0 {
+                    enclosed = true;
+                    break;
+                }
+            }
+            borders_water[c] = !enclosed;
+        }
+        Classes {
+            borders_water,
+            cavities: cavity_list.len(),
+        }
+    }
+
+    /// The below-water triangles of component `c`'s faces.
+    fn component_tris(&self, clip: &Clipped, labels: &[u32], c: usize) -> Vec<[[f64; 3]; 3]> {
+        let mut out = Vec::new();
+        for f in 0..self.faces.len() {
+            if clip.active[f] && labels[f] as usize == c {
+                clipped_triangles(self.faces[f], &self.rel, &self.below, &mut out);
+            }
+        }
+        out
+    }
+
+    /// A point on component `c`'s surface: the centroid of its first face's first clipped triangle.
+    fn probe_point(&self, clip: &Clipped, labels: &[u32], c: usize) -> [f64; 3] {
+        (0..self.faces.len())
+            .find(|&f| clip.active[f] && labels[f] as usize == c)
+            .map(|f| {
+                let mut tris = Vec::new();
+                clipped_triangles(self.faces[f], &self.rel, &self.below, &mut tris);
+                let t = tris[0];
+                [
+                    (t[0][0] + t[1][0] + t[2][0]) / 3.0,
+                    (t[0][1] + t[1][1] + t[2][1]) / 3.0,
+                    (t[0][2] + t[1][2] + t[2][2]) / 3.0,
+                ]
+            })
+            .expect("component has a face")
+    }
+}
+
+/// Chain the mixed faces' segments into loops, each followed across its exit edges.
+fn chain_loops(seg: &[Option<Segment>]) -> Vec<Loop> {
+    let nf = seg.len();
+    let mut loops: Vec<Loop> = Vec::new();
+    let mut seen = vec![false; nf];
+    for f0 in 0..nf {
+        if seen[f0] || seg[f0].is_none() {
+            continue;
+        }
+        let mut pts = Vec::new();
+        let mut f = f0;
+        while !seen[f] {
+            seen[f] = true;
+            let (p, next) = seg[f].expect("a mixed face's neighbour across its exit edge is mixed");
+            pts.push(p);
+            f = next as usize;
+        }
+        loops.push(Loop::new(pts, f0 as u32));
+    }
+    loops
+}
+
+/// A node per clockwise (hole) loop, numbered after the open water's node; `u32::MAX` for the
+/// other loops. Also returns how many.
+fn hole_nodes(loops: &[Loop], open_water: u32) -> (Vec<u32>, u32) {
+    let mut hole_node = vec![u32::MAX; loops.len()];
+    let mut extra = 0u32;
+    for (i, l) in loops.iter().enumerate() {
+        if l.area.0[0] < 0.0 {
+            hole_node[i] = open_water + 1 + extra;
+            extra += 1;
+        }
+    }
+    (hole_node, extra)
+}
+
+/// Per component: the sum of its faces' clipped moments, and whether it has a face at all.
+fn component_moments(clip: &Clipped, comps: &Components) -> (Vec<Moments>, Vec<bool>) {
+    let nf = clip.active.len();
+    let mut comp_m = vec![Moments::default(); comps.count];
+    for f in 0..nf {
+        if clip.active[f] {
+            comp_m[comps.labels[f] as usize].add(&clip.face_m[f]);
+        }
+    }
+    let mut has_face = vec![false; comps.count];
+    for f in 0..nf {
+        if clip.active[f] {
+            has_face[comps.labels[f] as usize] = true;
+        }
+    }
+    (comp_m, has_face)
+}
+
+/// Moments of the displaced region D (faces bordering the surrounding water) and of all the
+/// material below the water, in face order.
+fn displaced_moments(clip: &Clipped, comps: &Components, classes: &Classes) -> (Moments, Moments) {
+    let mut disp = Moments::default();
+    let mut naive = Moments::default();
+    for f in 0..clip.active.len() {
+        if !clip.active[f] {
+            continue;
+        }
+        naive.add(&clip.face_m[f]);
+        if classes.borders_water[comps.labels[f] as usize] {
+            disp.add(&clip.face_m[f]);
+        }
+    }
+    (disp, naive)
+}
+
+/// Area moments of the waterplane: the loops whose outside region borders the surrounding water.
+fn waterplane_moments(loops: &[Loop], comps: &Components, classes: &Classes) -> AreaMoments {
+    let mut wp = AreaMoments::default();
+    for (i, l) in loops.iter().enumerate() {
+        if classes.borders_water[comps.labels[comps.region_node[i] as usize] as usize] {
+            for k in 0..6 {
+                wp.0[k] += l.area.0[k];
+            }
+        }
+    }
+    wp
 }
 
 /// The loop immediately enclosing loop `i` (smallest enclosing area), if any.

@@ -25,6 +25,7 @@ use crate::physics::analyze::AnalyzeOptions;
 use crate::physics::hydrostatics::{hydrostatics, solid_mass};
 use crate::physics::lp::{self, FillProblem, FillVar, PointMass, Target};
 use crate::physics::report::{DesignReport, Process, solve_explained};
+use crate::print::mctet::VoxelSurface;
 use crate::print::voxel::VoxelGrid;
 use crate::profiles::Catalog;
 use crate::util::timings::Timings;
@@ -79,18 +80,7 @@ pub struct PrintReport {
 
 /// Run the print pipeline; writes `OUT/hollowed.stl` and `OUT/report.json` atomically.
 pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<PrintReport> {
-    if !(opts.voxel_mm > 0.0 && opts.voxel_mm.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "--voxel {} must be a positive size in mm",
-            opts.voxel_mm
-        )));
-    }
-    if !(opts.wall_mm > 0.0 && opts.wall_mm.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "--wall {} must be a positive thickness in mm",
-            opts.wall_mm
-        )));
-    }
+    check_sizes(opts)?;
     let material = Catalog::new(None).print(&opts.material)?;
     let rho = material.density_g_cm3;
     let m = &opts.model;
@@ -110,34 +100,11 @@ pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<
     };
     timings.lap("hydrostatics");
     let s = opts.voxel_mm;
-    let cells = mesh.bounds();
-    let n_est = (0..3)
-        .map(|k| (cells.1[k] - cells.0[k]) / s)
-        .product::<f64>();
-    if n_est > 2.0e8 {
-        return Err(Error::Invalid(format!(
-            "--voxel {s} mm gives about {:.0} million voxels for this {:.0} mm model; use a larger voxel",
-            n_est / 1e6,
-            posed.height_mm()
-        )));
-    }
+    check_voxel_count(mesh, s, posed.height_mm())?;
     let grid = VoxelGrid::of_mesh(mesh, s);
     let cands = grid.clear_of_surface(mesh, opts.wall_mm + 3f64.sqrt() * s);
     timings.lap("voxelise + wall");
-    let vm = rho * s * s * s / 1000.0;
-    let solid = solid_mass(mesh, rho);
-    let vars: Vec<FillVar> = cands
-        .iter()
-        .map(|&[i, j, k]| FillVar {
-            mass_g: vm,
-            centroid_mm: grid.center(i, j, k),
-        })
-        .collect();
-    let solid_pm = PointMass {
-        mass_g: solid.mass_g,
-        centroid_mm: solid.center_of_gravity_mm,
-    };
-    let problem = FillProblem::from_solid(solid_pm, vars, target);
+    let problem = fill_problem(mesh, rho, &grid, &cands, s, target);
     let sol = solve_explained(&problem, path, Process::Print)?;
     timings.lap("LP");
     let keep = lp::round(&sol.values);
@@ -149,18 +116,7 @@ pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<
         .collect();
     let surface = mctet::surround(&emptied, grid.center(0, 0, 0), s);
     timings.lap("void surface");
-    // The output: outer surface plus the void surfaces (already facing into the voids).
-    let mut verts = mesh.vertices().to_vec();
-    let mut faces = mesh.faces().to_vec();
-    let off = verts.len() as u32;
-    verts.extend(&surface.vertices);
-    faces.extend(
-        surface
-            .faces
-            .iter()
-            .map(|f| [f[0] + off, f[1] + off, f[2] + off]),
-    );
-    let (out_mesh, _) = Mesh::from_indexed(verts, faces, Path::new("<hollowed>"))?;
+    let out_mesh = with_voids(mesh, &surface)?;
     let (vol, cg) = out_mesh.volume_and_centroid();
     let mass = vol * rho / 1000.0;
     let design = DesignReport::new(&target, hs.center_of_buoyancy_mm, mass, cg, &sol);
@@ -185,6 +141,80 @@ pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<
     crate::util::fsutil::write_atomic(&opts.out.join("report.json"), json.as_bytes())?;
     timings.lap("write");
     Ok(report)
+}
+
+/// Refuse a voxel edge or wall thickness that is not a positive number.
+fn check_sizes(opts: &PrintOptions) -> Result<()> {
+    if !(opts.voxel_mm > 0.0 && opts.voxel_mm.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--voxel {} must be a positive size in mm",
+            opts.voxel_mm
+        )));
+    }
+    if !(opts.wall_mm > 0.0 && opts.wall_mm.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--wall {} must be a positive thickness in mm",
+            opts.wall_mm
+        )));
+    }
+    Ok(())
+}
+
+/// Refuse a voxel edge `s` (mm) that would fill the bounding box with over 200 million voxels.
+fn check_voxel_count(mesh: &Mesh, s: f64, height_mm: f64) -> Result<()> {
+    let cells = mesh.bounds();
+    let n_est = (0..3)
+        .map(|k| (cells.1[k] - cells.0[k]) / s)
+        .product::<f64>();
+    if n_est > 2.0e8 {
+        return Err(Error::Invalid(format!(
+            "--voxel {s} mm gives about {:.0} million voxels for this {:.0} mm model; use a larger voxel",
+            n_est / 1e6,
+            height_mm
+        )));
+    }
+    Ok(())
+}
+
+/// The LP over the candidate voxels `cands` (edge `s` mm) of a solid of density `rho` (g/cm3).
+fn fill_problem(
+    mesh: &Mesh,
+    rho: f64,
+    grid: &VoxelGrid,
+    cands: &[[usize; 3]],
+    s: f64,
+    target: Target,
+) -> FillProblem {
+    let vm = rho * s * s * s / 1000.0;
+    let solid = solid_mass(mesh, rho);
+    let vars: Vec<FillVar> = cands
+        .iter()
+        .map(|&[i, j, k]| FillVar {
+            mass_g: vm,
+            centroid_mm: grid.center(i, j, k),
+        })
+        .collect();
+    let solid_pm = PointMass {
+        mass_g: solid.mass_g,
+        centroid_mm: solid.center_of_gravity_mm,
+    };
+    FillProblem::from_solid(solid_pm, vars, target)
+}
+
+/// The output: outer surface plus the void surfaces (already facing into the voids).
+fn with_voids(mesh: &Mesh, surface: &VoxelSurface) -> Result<Mesh> {
+    let mut verts = mesh.vertices().to_vec();
+    let mut faces = mesh.faces().to_vec();
+    let off = verts.len() as u32;
+    verts.extend(&surface.vertices);
+    faces.extend(
+        surface
+            .faces
+            .iter()
+            .map(|f| [f[0] + off, f[1] + off, f[2] + off]),
+    );
+    let (out_mesh, _) = Mesh::from_indexed(verts, faces, Path::new("<hollowed>"))?;
+    Ok(out_mesh)
 }
 
 impl PrintReport {

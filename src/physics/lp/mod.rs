@@ -12,14 +12,16 @@
 //! plane, the rest fixed by it; finally an exact simplex (microlp) over the elements nearest the plane
 //! gives the vertex solution, and the plane through its fractional elements certifies every fixed
 //! element (each on its side), else the band grows. Small problems go straight to the simplex. Both
-//! solvers are pure Rust (good_lp without default features).
+//! solvers are pure Rust (good_lp without default features). The multi-resolution path is in
+//! `band`.
+
+mod band;
 
 use std::time::Instant;
 
-use good_lp::solvers::clarabel::clarabel;
+use good_lp::ResolutionError;
 use good_lp::solvers::microlp::microlp;
-use good_lp::{DualValues, ResolutionError};
-use good_lp::{Expression, ProblemVariables, Solution, SolutionWithDual, SolverModel, variable};
+use good_lp::{Expression, ProblemVariables, Solution, SolverModel, variable};
 use rustc_hash::FxHashMap;
 use serde::Serialize;
 
@@ -168,10 +170,6 @@ pub enum Infeasible {
 const FRAC_EPS: f64 = 1e-6;
 /// Problems up to this size go straight to the simplex.
 const DIRECT_MAX: usize = 4000;
-/// Times the exact band may be re-centred on its own vertex's plane before it only widens.
-const MAX_RECENTRE: usize = 3;
-/// Target number of cells of the first, coarsest interior-point solve.
-const COARSE_CELLS: usize = 2000;
 
 /// Solve the LP; `Ok(Err(..))` is a well-posed request with no solution, explained.
 pub fn solve(p: &FillProblem) -> Result<std::result::Result<FillSolution, Infeasible>> {
@@ -202,7 +200,7 @@ pub fn solve(p: &FillProblem) -> Result<std::result::Result<FillSolution, Infeas
                 None => return Ok(Err(Infeasible::CannotCenter { target_g: target })),
             }
         } else {
-            match coarse_then_band(p, &frame)? {
+            match p.coarse_then_band(&frame)? {
                 Some(r) => r,
                 None => return Ok(Err(Infeasible::CannotCenter { target_g: target })),
             }
@@ -364,279 +362,6 @@ fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<O
     }
 }
 
-type BandResult = Option<(Vec<f64>, usize, Strategy, usize)>;
-
-/// The three equality rows' right-hand sides after moving the fixed elements (`base`) over.
-fn reduced_rhs(
-    p: &FillProblem,
-    f: &Frame,
-    coords: &[[f64; 4]],
-    free: &[bool],
-    base: &[f64],
-) -> [f64; 3] {
-    let mut rhs = f.rhs(p);
-    for (i, c) in coords.iter().enumerate() {
-        if !free[i] && base[i] != 0.0 {
-            rhs[0] -= c[0] * base[i];
-            rhs[1] -= c[0] * c[1] * base[i];
-            rhs[2] -= c[0] * c[2] * base[i];
-        }
-    }
-    rhs
-}
-
-/// Interior-point solve with one variable per group of elements (all of a group share its value);
-/// returns the group values and the optimal plane z = a + b x + c y from the duals.
-fn clarabel_groups(
-    p: &FillProblem,
-    f: &Frame,
-    coords: &[[f64; 4]],
-    groups: &[Vec<usize>],
-    base: &[f64],
-) -> Option<(Vec<f64>, [f64; 3])> {
-    let mut free = vec![false; coords.len()];
-    for g in groups {
-        for &i in g {
-            free[i] = true;
-        }
-    }
-    let rhs = reduced_rhs(p, f, coords, &free, base);
-    let agg: Vec<[f64; 4]> = groups
-        .iter()
-        .map(|g| {
-            let mut a = [0.0; 4];
-            for &i in g {
-                let c = coords[i];
-                a[0] += c[0];
-                a[1] += c[0] * c[1];
-                a[2] += c[0] * c[2];
-                a[3] += c[0] * c[3];
-            }
-            a
-        })
-        .collect();
-    let mut vars = ProblemVariables::new();
-    let xs: Vec<_> = agg
-        .iter()
-        .map(|_| vars.add(variable().min(0.0).max(1.0)))
-        .collect();
-    let mut obj = Expression::default();
-    let mut rows = [
-        Expression::default(),
-        Expression::default(),
-        Expression::default(),
-    ];
-    for (j, a) in agg.iter().enumerate() {
-        obj.add_mul(a[3], xs[j]);
-        rows[0].add_mul(a[0], xs[j]);
-        rows[1].add_mul(a[1], xs[j]);
-        rows[2].add_mul(a[2], xs[j]);
-    }
-    let [r0, r1, r2] = rows;
-    let mut model = vars.minimise(obj).using(clarabel);
-    let c0 = model.add_constraint(r0.eq(rhs[0]));
-    let c1 = model.add_constraint(r1.eq(rhs[1]));
-    let c2 = model.add_constraint(r2.eq(rhs[2]));
-    let mut sol = model.solve().ok()?;
-    let vals: Vec<f64> = xs.iter().map(|&x| sol.value(x)).collect();
-    let d = sol.compute_dual();
-    let lam = [d.dual(c0), d.dual(c1), d.dual(c2)];
-    // Kept iff z < plane; take the dual sign that agrees with the primal.
-    let agree = |s: f64| {
-        agg.iter()
-            .zip(&vals)
-            .filter(|(a, v)| {
-                let (x, y, z) = (a[1] / a[0], a[2] / a[0], a[3] / a[0]);
-                (z < s * (lam[0] + lam[1] * x + lam[2] * y)) == (**v > 0.5)
-            })
-            .count()
-    };
-    let s = if agree(1.0) >= agree(-1.0) { 1.0 } else { -1.0 };
-    Some((vals, [s * lam[0], s * lam[1], s * lam[2]]))
-}
-
-/// Multi-resolution solve: interior-point solves over ever finer cells in a band around the
-/// current optimal plane, then an exact simplex over the elements nearest the final plane.
-fn coarse_then_band(p: &FillProblem, f: &Frame) -> Result<BandResult> {
-    let n = p.vars.len();
-    let coords: Vec<[f64; 4]> = p.vars.iter().map(|v| f.coords(v)).collect();
-    let dist = |pl: &[f64; 3], c: &[f64; 4]| c[3] - (pl[0] + pl[1] * c[1] + pl[2] * c[2]);
-    let fixed_by = |pl: &[f64; 3], free: &[usize]| {
-        let mut base: Vec<f64> = coords
-            .iter()
-            .map(|c| if dist(pl, c) < 0.0 { 1.0 } else { 0.0 })
-            .collect();
-        for &i in free {
-            base[i] = 0.0;
-        }
-        base
-    };
-    let mut plane: Option<[f64; 3]> = None;
-    let mut cell = (1.0 / COARSE_CELLS as f64).cbrt();
-    let mut active: Vec<usize> = (0..n).collect();
-    let mut widen = 1.0;
-    let mut rounds = 0;
-    loop {
-        if let Some(pl) = plane {
-            let slope = (1.0 + pl[1] * pl[1] + pl[2] * pl[2]).sqrt();
-            let w = 1.5 * cell * slope * widen;
-            active = (0..n)
-                .filter(|&i| dist(&pl, &coords[i]).abs() <= w)
-                .collect();
-        }
-        let mut map: FxHashMap<[i64; 3], usize> = FxHashMap::default();
-        let mut groups: Vec<Vec<usize>> = Vec::new();
-        for &i in &active {
-            let c = coords[i];
-            let key = [
-                (c[1] / cell).floor() as i64,
-                (c[2] / cell).floor() as i64,
-                (c[3] / cell).floor() as i64,
-            ];
-            let next = groups.len();
-            let g = *map.entry(key).or_insert(next);
-            if g == groups.len() {
-                groups.push(Vec::new());
-            }
-            groups[g].push(i);
-        }
-        // Once cells no longer merge elements, solve the elements themselves.
-        let last = groups.len() * 10 > active.len() * 7;
-        if last {
-            groups = active.iter().map(|&i| vec![i]).collect();
-        }
-        let base = plane.map_or_else(|| vec![0.0; n], |pl| fixed_by(&pl, &active));
-        match clarabel_groups(p, f, &coords, &groups, &base) {
-            Some((_, pl)) => {
-                plane = Some(pl);
-                widen = 1.0;
-            }
-            None if plane.is_some() && widen < 8.0 => {
-                widen *= 2.0;
-                rounds += 1;
-                continue;
-            }
-            None => {
-                // Coarse cells or a band may be too restrictive: one interior-point solve over every
-                // element decides feasibility (an interior-point solve stays fast at this size,
-                // unlike the simplex).
-                let singles: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
-                match clarabel_groups(p, f, &coords, &singles, &vec![0.0; n]) {
-                    Some((_, pl)) => {
-                        plane = Some(pl);
-                        active = (0..n).collect();
-                        break;
-                    }
-                    None => return Ok(None),
-                }
-            }
-        }
-        if last {
-            break;
-        }
-        cell *= 0.5;
-    }
-    // Exact vertex: simplex over the elements nearest the plane, the rest fixed by it.
-    let mut pl = plane.expect("set by the loop");
-    let sort_by_plane = |pl: &[f64; 3], order: &mut Vec<usize>| {
-        order.sort_by(|&a, &b| {
-            dist(pl, &coords[a])
-                .abs()
-                .total_cmp(&dist(pl, &coords[b]).abs())
-                .then(a.cmp(&b))
-        })
-    };
-    let mut order: Vec<usize> = active.clone();
-    sort_by_plane(&pl, &mut order);
-    let mut k = 256.min(order.len());
-    let mut recentred = 0;
-    loop {
-        let mut thin: Vec<usize> = order[..k].to_vec();
-        thin.sort_unstable();
-        let base = fixed_by(&pl, &thin);
-        // A numerical failure of the simplex on one band is retried on a wider band.
-        if let Some(vals) = simplex(p, f, &thin, &base).ok().flatten() {
-            let frac: Vec<usize> = thin
-                .iter()
-                .copied()
-                .filter(|&i| vals[i] > FRAC_EPS && vals[i] < 1.0 - FRAC_EPS)
-                .collect();
-            let through = plane_through(&frac, &coords);
-            let certified = match through {
-                Some(cp) => {
-                    let mut in_thin = vec![false; n];
-                    for &i in &thin {
-                        in_thin[i] = true;
-                    }
-                    (0..n).all(|i| {
-                        let d = dist(&cp, &coords[i]);
-                        in_thin[i] || !((d < -1e-9 && vals[i] < 0.5) || (d > 1e-9 && vals[i] > 0.5))
-                    })
-                }
-                // A degenerate vertex (fewer than three fractional): the band's own plane holds.
-                None => true,
-            };
-            if certified || k == order.len() {
-                return Ok(Some((vals, k, Strategy::CoarseThenBand, rounds)));
-            }
-            // The exact vertex's plane is a better guess than the interior-point one: centre the
-            // band on it before widening (a few times; the widening alone always ends).
-            if let Some(cp) = through
-                && recentred < MAX_RECENTRE
-            {
-                pl = cp;
-                order = (0..n).collect();
-                sort_by_plane(&pl, &mut order);
-                recentred += 1;
-                rounds += 1;
-                continue;
-            }
-        }
-        if k == order.len() {
-            // The whole band is free and still infeasible with the rest fixed by the plane.
-            return Ok(None);
-        }
-        k = (k * 4).min(order.len());
-        rounds += 1;
-    }
-}
-
-/// The plane z = a + b x + c y through exactly three fractional elements, if well defined.
-fn plane_through(frac: &[usize], coords: &[[f64; 4]]) -> Option<[f64; 3]> {
-    if frac.len() != 3 {
-        return None;
-    }
-    let p: Vec<[f64; 3]> = frac
-        .iter()
-        .map(|&i| [coords[i][1], coords[i][2], coords[i][3]])
-        .collect();
-    // Solve [1 x y] [a b c]^T = z for the three points (Cramer).
-    let m = [
-        [1.0, p[0][0], p[0][1]],
-        [1.0, p[1][0], p[1][1]],
-        [1.0, p[2][0], p[2][1]],
-    ];
-    let det = |m: [[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let d = det(m);
-    if d.abs() < 1e-12 {
-        return None;
-    }
-    let z = [p[0][2], p[1][2], p[2][2]];
-    let mut out = [0.0; 3];
-    for k in 0..3 {
-        let mut mk = m;
-        for r in 0..3 {
-            mk[r][k] = z[r];
-        }
-        out[k] = det(mk) / d;
-    }
-    Some(out)
-}
-
 /// Round each value at 0.5 (Eq. 11 survives: at most one of a set summing to <= 1 exceeds 0.5).
 pub fn round(values: &[f64]) -> Vec<bool> {
     values.iter().map(|&v| v > 0.5).collect()
@@ -645,10 +370,9 @@ pub fn round(values: &[f64]) -> Vec<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{RngExt, SeedableRng};
 
     /// A cube of unit pixels; target mass fraction `frac` of the fill, centred.
-    fn cube_problem(n: usize, frac: f64, dx: f64) -> FillProblem {
+    pub(crate) fn cube_problem(n: usize, frac: f64, dx: f64) -> FillProblem {
         let mut vars = Vec::new();
         for i in 0..n {
             for j in 0..n {
@@ -676,7 +400,7 @@ mod tests {
         }
     }
 
-    fn check(p: &FillProblem, s: &FillSolution) {
+    pub(crate) fn check(p: &FillProblem, s: &FillSolution) {
         let (m, g) = mass_properties(p, &s.values);
         assert!(
             (m - p.target.mass_g).abs() < 1e-6 * m,
@@ -698,33 +422,6 @@ mod tests {
         for (v, x) in p.vars.iter().zip(&s.values) {
             assert_eq!(*x > 0.5, v.centroid_mm[2] < 2.5, "{v:?} {x}");
         }
-    }
-
-    #[test]
-    fn band_matches_direct_objective() {
-        let seed = 7u64;
-        println!("seed {seed}");
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-        let mut p = cube_problem(22, 0.4, 1.3);
-        for v in &mut p.vars {
-            v.mass_g = rng.random_range(0.5..1.5);
-        }
-        let s = solve(&p).unwrap().unwrap();
-        assert_eq!(s.strategy, Strategy::CoarseThenBand);
-        check(&p, &s);
-        let all: Vec<usize> = (0..p.vars.len()).collect();
-        let f = Frame::new(&p);
-        let d = simplex(&p, &f, &all, &vec![0.0; p.vars.len()])
-            .unwrap()
-            .unwrap();
-        let (_, g1) = mass_properties(&p, &s.values);
-        let (_, g2) = mass_properties(&p, &d);
-        assert!(
-            (g1[2] - g2[2]).abs() < 1e-7,
-            "band {} vs direct {}",
-            g1[2],
-            g2[2]
-        );
     }
 
     #[test]

@@ -23,8 +23,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::design::load::{DesignContext, LoadKind, LoadReport, MassSum, Plan};
-use crate::design::pixels::{FillGrid, cut_layers_with};
+use crate::design::pixels::{FillGrid, LayerCut, cut_layers_with};
 use crate::design::regions::Regions;
+use crate::design::slice::Slices;
 use crate::mesh::pose;
 use crate::mesh::{self, Mesh};
 use crate::physics::analyze::AnalyzeOptions;
@@ -200,15 +201,7 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
         t,
     )?;
     timings.lap("slice");
-    let (sv, sf) = slices.to_mesh()?;
-    let (stack, _) = Mesh::from_indexed(sv, sf, Path::new("<sliced object>"))?;
-    let hs = hydrostatics(&stack, h);
-    let mesh_hs = hydrostatics(posed.mesh(), h);
-    if hs.displaced_volume_mm3 <= 0.0 {
-        return Err(Error::Invalid(format!(
-            "--waterline {h:.3} mm leaves nothing of the sliced object under water"
-        )));
-    }
+    let (stack, hs, mesh_hs) = sliced_hydrostatics(&slices, posed.mesh(), h)?;
     let target = Target {
         mass_g: hs.displaced_volume_mm3 * m.fluid_density_g_cm3 / 1000.0,
         center_xy_mm: [hs.center_of_buoyancy_mm[0], hs.center_of_buoyancy_mm[1]],
@@ -237,46 +230,16 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     };
     let plan = plan_load(&ctx, opts)?;
     timings.lap("LP");
-    let sol = plan.solution;
+    let sol = &plan.solution;
     let cuts = cut_layers_with(&slices, &regions, &grid, &plan.removed, &plan.extra)?;
     timings.lap("round + cut-outs");
-    // Mass properties of the object as cut, from the parts themselves.
     let frame = slices.frame();
-    let mut total = MassSum::default();
-    let dense = plan.load.dense_mass();
-    total.add(dense.mass_g, dense.centroid_mm);
-    let mut layers = Vec::with_capacity(slices.len());
-    for (i, cut) in cuts.into_iter().enumerate() {
-        let (vol, c) = wood_of(&cut.parts, frame, slices.mid_mm(i), t);
-        let lm = vol * rho / 1000.0;
-        total.add(lm, c);
-        let span = slices.span_mm(i);
-        layers.push(LayerDesign {
-            index: i,
-            s_mm: span,
-            outline: slices.layer(i).clone(),
-            region: regions.cuttable(i).clone(),
-            cutout: cut.cutout,
-            parts: cut.parts,
-            removed_island_mm2: cut.removed_island_mm2,
-            mass_g: lm,
-            load_holes: plan
-                .extra
-                .get(i)
-                .map(|e| e.holes.clone())
-                .unwrap_or_default(),
-            cast: plan.cast.get(i).cloned().unwrap_or_default(),
-        });
-    }
+    let (layers, total) = layer_designs(&slices, &regions, cuts, &plan, rho, t);
     let (mass, cg) = (total.mass_g, total.point().centroid_mm);
-    let report = DesignReport::new(&target, hs.center_of_buoyancy_mm, mass, cg, &sol);
-    let name = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "model".into());
+    let report = DesignReport::new(&target, hs.center_of_buoyancy_mm, mass, cg, sol);
     let file = DesignFile {
         version: DESIGN_VERSION,
-        name,
+        name: model_name(path),
         mesh: path.display().to_string(),
         material: sheet.name.clone(),
         density_g_cm3: rho,
@@ -306,6 +269,73 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     crate::util::fsutil::write_atomic(&opts.out.join("design.json"), json.as_bytes())?;
     timings.lap("write design.json");
     Ok(file)
+}
+
+/// The object as sliced: its stack of prisms as a mesh, that mesh's hydrostatics at waterline
+/// `h` (mm), and the input mesh's for comparison. Fails when nothing of the stack is under water.
+fn sliced_hydrostatics(
+    slices: &Slices,
+    mesh: &Mesh,
+    h: f64,
+) -> Result<(Mesh, Hydrostatics, Hydrostatics)> {
+    let (sv, sf) = slices.to_mesh()?;
+    let (stack, _) = Mesh::from_indexed(sv, sf, Path::new("<sliced object>"))?;
+    let hs = hydrostatics(&stack, h);
+    let mesh_hs = hydrostatics(mesh, h);
+    if hs.displaced_volume_mm3 <= 0.0 {
+        return Err(Error::Invalid(format!(
+            "--waterline {h:.3} mm leaves nothing of the sliced object under water"
+        )));
+    }
+    Ok((stack, hs, mesh_hs))
+}
+
+/// The layers of the design from their cuts, and the mass properties of the object as cut (the
+/// plan's dense load plus the wood of every layer's parts: `t` mm thick, `rho` g/cm3).
+fn layer_designs(
+    slices: &Slices,
+    regions: &Regions,
+    cuts: Vec<LayerCut>,
+    plan: &Plan,
+    rho: f64,
+    t: f64,
+) -> (Vec<LayerDesign>, MassSum) {
+    let frame = slices.frame();
+    // Mass properties of the object as cut, from the parts themselves.
+    let mut total = MassSum::default();
+    let dense = plan.load.dense_mass();
+    total.add(dense.mass_g, dense.centroid_mm);
+    let mut layers = Vec::with_capacity(slices.len());
+    for (i, cut) in cuts.into_iter().enumerate() {
+        let (vol, c) = wood_of(&cut.parts, frame, slices.mid_mm(i), t);
+        let lm = vol * rho / 1000.0;
+        total.add(lm, c);
+        let span = slices.span_mm(i);
+        layers.push(LayerDesign {
+            index: i,
+            s_mm: span,
+            outline: slices.layer(i).clone(),
+            region: regions.cuttable(i).clone(),
+            cutout: cut.cutout,
+            parts: cut.parts,
+            removed_island_mm2: cut.removed_island_mm2,
+            mass_g: lm,
+            load_holes: plan
+                .extra
+                .get(i)
+                .map(|e| e.holes.clone())
+                .unwrap_or_default(),
+            cast: plan.cast.get(i).cloned().unwrap_or_default(),
+        });
+    }
+    (layers, total)
+}
+
+/// The model's name: the mesh file's stem, or "model".
+fn model_name(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into())
 }
 
 /// Run the loading strategy `opts.load` asks for; `auto` takes the first feasible of none, bolts,

@@ -6,13 +6,14 @@
 //! area and centroid of `pixel square ∩ C_i` (partial pixels included, not rounded to full ones).
 //! After the optimiser decides which pixels go, [`cut_layers`] turns them into cut contours.
 
+mod cut;
+
 use rayon::prelude::*;
-use rustc_hash::FxHashSet;
 use serde::{Deserialize, Serialize};
 
 use crate::design::regions::Regions;
 use crate::design::slice::Slices;
-use crate::util::geom2d::{self, BoolOp, Fill, MultiPolygon, Polygon};
+use crate::util::geom2d::{self, BoolOp, MultiPolygon, Polygon};
 use crate::{Error, Result};
 
 /// Pixels whose covered area is below this fraction of a full pixel are dropped as rounding noise.
@@ -330,9 +331,6 @@ pub struct LayerCut {
     pub removed_island_mm2: f64,
 }
 
-/// Islands whose area outside `C_i` is below this (mm2) count as entirely inside it.
-const ISLAND_TOLERANCE_MM2: f64 = 1e-6;
-
 /// Builds each layer's cut-out from its removed pixels, `removed[i]` listing `(col, row)` pairs
 /// of layer `i` (pixels that are not fill variables of that layer cut nothing).
 ///
@@ -391,93 +389,9 @@ pub fn cut_layers_with(
     let first: Vec<(LayerCut, Vec<Polygon>)> = (0..slices.len())
         .into_par_iter()
         .map(|i| {
-            let a = slices.layer(i);
-            let c = regions.cuttable(i);
-            let mut cells = removed[i].clone();
-            cells.sort_unstable_by_key(|&(col, row)| (row, col));
-            cells.dedup();
             let no_extra = LayerExtra::default();
             let ex = extra.get(i).unwrap_or(&no_extra);
-            if ex.holes.is_empty() && (cells.is_empty() || c.is_empty()) {
-                let cut = LayerCut {
-                    cutout: Vec::new(),
-                    parts: a.clone(),
-                    removed_island_mm2: 0.0,
-                };
-                return (cut, Vec::new());
-            }
-            // Merge each row's runs of consecutive columns into one rectangle, clamped to C's box
-            // (the clip below does not change, and the grid is only sure to cover the model).
-            let bb = multi_bbox(c);
-            let mut rects: Vec<Vec<[f64; 2]>> = Vec::new();
-            let mut k = 0;
-            while k < cells.len() {
-                let (col0, row) = cells[k];
-                let mut col1 = col0;
-                while k + 1 < cells.len() && cells[k + 1] == (col1 + 1, row) {
-                    col1 += 1;
-                    k += 1;
-                }
-                k += 1;
-                let x0 = (col0 as f64 * p).max(bb[0]);
-                let x1 = ((col1 + 1) as f64 * p).min(bb[2]);
-                let y0 = (row as f64 * p).max(bb[1]);
-                let y1 = ((row + 1) as f64 * p).min(bb[3]);
-                if x0 < x1 && y0 < y1 {
-                    rects.push(vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]]);
-                }
-            }
-            let rect_refs: Vec<&[[f64; 2]]> = rects.iter().map(Vec::as_slice).collect();
-            // Clip to C shrunk by a few grid steps: rounded crossing points then stay strictly
-            // inside C, so the cut-out is contained in C exactly, not just up to snapping.
-            let mut cutout = if rects.is_empty() || c.is_empty() {
-                Vec::new()
-            } else {
-                let clip = geom2d::inset(g, c, 2.0 * g.resolution_mm());
-                geom2d::boolean_rings(
-                    g,
-                    &rect_refs,
-                    &geom2d::rings(&clip),
-                    BoolOp::Intersection,
-                    Fill::NonZero,
-                )
-            };
-            if !ex.holes.is_empty() {
-                cutout = geom2d::boolean(g, &cutout, &ex.holes, BoolOp::Union);
-            }
-            let remaining = geom2d::boolean(g, a, &cutout, BoolOp::Difference);
-            // The cut never reaches A's boundary, so a component attached to the wall keeps whole
-            // rings of A, vertices included; only the others need the exact containment test.
-            let a_vertices: FxHashSet<(u64, u64)> = geom2d::rings(a)
-                .iter()
-                .flat_map(|r| r.iter())
-                .map(|p| (p[0].to_bits(), p[1].to_bits()))
-                .collect();
-            let (mut parts, mut islands) = (Vec::new(), Vec::new());
-            for comp in remaining {
-                let on_wall = geom2d::rings(std::slice::from_ref(&comp))
-                    .iter()
-                    .flat_map(|r| r.iter())
-                    .any(|p| a_vertices.contains(&(p[0].to_bits(), p[1].to_bits())));
-                let kept = ex.keep_uv_mm.iter().any(|&q| comp.contains(q));
-                if on_wall || kept {
-                    parts.push(comp);
-                    continue;
-                }
-                let outside =
-                    geom2d::boolean(g, std::slice::from_ref(&comp), c, BoolOp::Difference);
-                if geom2d::multi_area(&outside) < ISLAND_TOLERANCE_MM2 {
-                    islands.push(comp);
-                } else {
-                    parts.push(comp);
-                }
-            }
-            let cut = LayerCut {
-                cutout,
-                parts,
-                removed_island_mm2: 0.0,
-            };
-            (cut, islands)
+            cut::cut_layer(slices, regions, i, &removed[i], ex, p)
         })
         .collect();
     // A piece inside C_i stays when it is glued (overlap >= T_overlap^2, or half its area when
@@ -485,38 +399,7 @@ pub fn cut_layers_with(
     // wall and grow until nothing changes. The rest would rattle loose in a cavity: cut away.
     let glue = regions.overlap_mm().powi(2);
     let (mut cuts, mut loose): (Vec<LayerCut>, Vec<Vec<Polygon>>) = first.into_iter().unzip();
-    let n = cuts.len();
-    let mut changed = loose.iter().any(|l| !l.is_empty());
-    while changed {
-        changed = false;
-        for i in 0..n {
-            if loose[i].is_empty() {
-                continue;
-            }
-            let mut k = 0;
-            while k < loose[i].len() {
-                let piece = std::slice::from_ref(&loose[i][k]);
-                let need = glue.min(0.5 * geom2d::multi_area(piece));
-                let held = [i.wrapping_sub(1), i + 1].into_iter().any(|j| {
-                    j < n
-                        && !cuts[j].parts.is_empty()
-                        && geom2d::multi_area(&geom2d::boolean(
-                            g,
-                            piece,
-                            &cuts[j].parts,
-                            BoolOp::Intersection,
-                        )) >= need
-                });
-                if held {
-                    let p = loose[i].swap_remove(k);
-                    cuts[i].parts.push(p);
-                    changed = true;
-                } else {
-                    k += 1;
-                }
-            }
-        }
-    }
+    cut::hold_glued(g, glue, &mut cuts, &mut loose);
     for (cut, islands) in cuts.iter_mut().zip(loose) {
         if !islands.is_empty() {
             cut.removed_island_mm2 = geom2d::multi_area(&islands);
@@ -529,10 +412,10 @@ pub fn cut_layers_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::design::regions::boundary_distance_mm;
+    use crate::util::geom2d::Fill;
     use rand::{RngExt, SeedableRng};
 
-    fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon {
+    pub(super) fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Polygon {
         Polygon::rect(x0, y0, x1, y1)
     }
 
@@ -617,7 +500,7 @@ mod tests {
         }
     }
 
-    fn spot_design(t: f64) -> (Slices, Regions) {
+    pub(super) fn spot_design(t: f64) -> (Slices, Regions) {
         let (v, f) = crate::design::slice::tests::load_stl("spot.stl", 100.0);
         let s = crate::design::slice::slice(&v, &f, [0.0, 0.0, 1.0], t).unwrap();
         let r = Regions::new(&s, 4.0, 2.0).unwrap();
@@ -648,115 +531,6 @@ mod tests {
         assert!(g.layer_pixels(0).is_empty() && g.layer_pixels(s.len() - 1).is_empty());
         assert!(
             FillGrid::new(&s, &r, 0.0, 0.63).is_err() && FillGrid::new(&s, &r, 1e-4, 0.63).is_err()
-        );
-    }
-
-    /// Five 60 x 40 layers; every pixel removed except a 3 x 3 block in the middle of `block_layer`
-    /// and, when `solid` is given, every pixel of that layer.
-    fn block_case(block_layer: usize, solid: Option<usize>) -> (Vec<LayerCut>, Regions) {
-        let layers = vec![vec![rect(0.0, 0.0, 60.0, 40.0)]; 5];
-        let s = Slices::from_outlines([0.0, 0.0, 1.0], 0.0, 3.0, layers).unwrap();
-        let r = Regions::new(&s, 4.0, 2.0).unwrap();
-        let g = FillGrid::new(&s, &r, 2.0, 0.63).unwrap();
-        let keep = |c: i32, w: i32| (14..17).contains(&c) && (9..12).contains(&w);
-        let removed: Vec<Vec<(i32, i32)>> = (0..5)
-            .map(|i| {
-                g.layer_pixels(i)
-                    .iter()
-                    .filter(|p| Some(i) != solid && !(i == block_layer && keep(p.col, p.row)))
-                    .map(|p| (p.col, p.row))
-                    .collect()
-            })
-            .collect();
-        assert!(cut_layers(&s, &r, &g, &removed[..2]).is_err());
-        (cut_layers(&s, &r, &g, &removed).unwrap(), r)
-    }
-
-    #[test]
-    fn a_block_glued_to_nothing_is_removed() {
-        let (cuts, r) = block_case(2, None);
-        let l = &cuts[2];
-        assert!(
-            (l.removed_island_mm2 - 36.0).abs() < 1e-6,
-            "{}",
-            l.removed_island_mm2
-        );
-        // The whole of C_2 goes, less the clip's few-grid-step safety margin along its boundary.
-        let (cut, c) = (
-            geom2d::multi_area(&l.cutout),
-            geom2d::multi_area(r.cuttable(2)),
-        );
-        assert!(cut <= c && c - cut < 1e-3, "cut {cut} vs C {c}");
-        assert_eq!(l.parts.len(), 1, "only the frame remains");
-        assert!(cuts[0].cutout.is_empty() && cuts[4].cutout.is_empty());
-    }
-
-    #[test]
-    fn a_block_glued_to_a_held_layer_stays() {
-        // Layer 1 keeps all its wood, so the block on layer 2 sits on it and is glued.
-        let (cuts, _) = block_case(2, Some(1));
-        assert_eq!(cuts[2].removed_island_mm2, 0.0);
-        assert_eq!(cuts[2].parts.len(), 2, "frame and block");
-        let block = cuts[2]
-            .parts
-            .iter()
-            .map(Polygon::area)
-            .fold(f64::MAX, f64::min);
-        assert!((block - 36.0).abs() < 1e-6, "{block}");
-    }
-
-    #[test]
-    fn random_cutouts_stay_inside_regions_and_keep_walls() {
-        let seed: u64 = 0x5EED_0007;
-        println!("random_cutouts_stay_inside_regions_and_keep_walls seed = {seed:#x}");
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-        let (s, r) = spot_design(6.35);
-        let g = FillGrid::new(&s, &r, 3.0, 0.63).unwrap();
-        let removed: Vec<Vec<(i32, i32)>> = (0..s.len())
-            .map(|i| {
-                let frac = rng.random_range(0.2..1.0);
-                g.layer_pixels(i)
-                    .iter()
-                    .filter(|_| rng.random_bool(frac))
-                    .map(|p| (p.col, p.row))
-                    .collect()
-            })
-            .collect();
-        let cuts = cut_layers(&s, &r, &g, &removed).unwrap();
-        let mut cut_layers_seen = 0;
-        for (i, l) in cuts.iter().enumerate() {
-            if l.cutout.is_empty() {
-                continue;
-            }
-            cut_layers_seen += 1;
-            let outside = geom2d::boolean(s.grid(), &l.cutout, r.cuttable(i), BoolOp::Difference);
-            assert!(
-                geom2d::multi_area(&outside) < 1e-9,
-                "seed {seed:#x}: layer {i} cut-out leaves C_i by {} mm2",
-                geom2d::multi_area(&outside)
-            );
-            let d = boundary_distance_mm(&l.cutout, s.layer(i));
-            assert!(
-                d >= r.wall_mm() - 1e-6,
-                "seed {seed:#x}: layer {i} wall {d} mm"
-            );
-            for j in [i - 1, i + 1] {
-                let d = boundary_distance_mm(&l.cutout, s.layer(j));
-                assert!(
-                    d >= r.overlap_mm() - 1e-6,
-                    "seed {seed:#x}: layer {i} overlap with {j} is {d} mm"
-                );
-            }
-            // Parts plus cut-out tile the layer.
-            let total = geom2d::multi_area(&l.parts) + geom2d::multi_area(&l.cutout);
-            assert!(
-                (total - s.area_mm2(i)).abs() < 1e-6 * s.area_mm2(i),
-                "seed {seed:#x}: layer {i}"
-            );
-        }
-        assert!(
-            cut_layers_seen > 5,
-            "seed {seed:#x}: only {cut_layers_seen} layers cut"
         );
     }
 }

@@ -17,11 +17,13 @@
 //! Stage 2 fixes the bolts and their mounting grid and re-solves the wood at full pixel resolution,
 //! so the rounding error of the bolts is absorbed by the hollowing (hollowing and loading together).
 
+mod place;
+
 use std::f64::consts::PI;
 
-use microlp::{ComparisonOp, OptimizationDirection, Problem, SolutionStatus, SolveOptions};
 use rustc_hash::FxHashMap;
 
+use crate::Result;
 use crate::design::load::{
     BoltPlacement, BoltSolver, DesignContext, LoadKind, LoadReport, MassSum, PixelState, Plan,
 };
@@ -29,19 +31,12 @@ use crate::design::pixels::LayerExtra;
 use crate::physics::lp::{Infeasible, PointMass};
 use crate::profiles::BoltType;
 use crate::util::geom2d::Polygon;
-use crate::{Error, Result};
 
 /// A pixel counts as wholly inside C_i from this fraction of its area: the regions' offsets sit a few
 /// micrometres off the pixel lines; a cell may overhang C by 1 % of a pixel (its hole never does).
 const FULL_FRACTION: f64 = 1.0 - 1e-2;
 /// Sides of the polygon cut for a round hole (circumscribed, so the bolt always fits).
 const HOLE_SIDES: usize = 32;
-/// Target number of coarse wood cells in stage 1.
-const STAGE1_WOOD_CELLS: usize = 1000;
-/// Bolt candidates up to which a fractional relaxation goes to branch and bound.
-const MILP_MAX_BOLTS: usize = 1500;
-/// Branch-and-bound node budget (deterministic).
-const MILP_NODES: u64 = 300;
 /// Fractional bolts added back one by one when the wood alone cannot absorb the rounding.
 const MAX_REPAIRS: usize = 8;
 
@@ -203,7 +198,7 @@ pub fn plan(ctx: &DesignContext, bolt: &BoltType) -> Result<std::result::Result<
             ),
         }));
     }
-    let placed = match place(ctx, &g, &candidates)? {
+    let placed = match place::place(ctx, &g, &candidates)? {
         Ok(p) => p,
         Err(why) => return Ok(Err(why)),
     };
@@ -299,255 +294,13 @@ fn best_offset(ctx: &DesignContext, g: &BoltGeometry) -> (i32, i32) {
     ((best % n) as i32, (best / n) as i32)
 }
 
-/// The bolts chosen in stage 1 and how.
-struct Placement {
-    chosen: Vec<usize>,
-    /// Fractional candidates left out, best first, to add back if the wood cannot absorb the rounding.
-    spare: Vec<usize>,
-    solver: BoltSolver,
-}
-
-/// Stage 1: choose the bolts.
-fn place(
-    ctx: &DesignContext,
-    g: &BoltGeometry,
-    cands: &[Candidate],
-) -> Result<std::result::Result<Placement, Infeasible>> {
-    let pixels = ctx.grid.pixels();
-    // Cell-layers a bolt may use: its k layers and the floor under it.
-    let mut cell_var: FxHashMap<(usize, (i32, i32)), usize> = FxHashMap::default();
-    let mut cell_list: Vec<(usize, (i32, i32))> = Vec::new();
-    for c in cands {
-        for j in c.layer.saturating_sub(1)..c.layer + g.k {
-            cell_var.entry((j, c.cell)).or_insert_with(|| {
-                cell_list.push((j, c.cell));
-                cell_list.len() - 1
-            });
-        }
-    }
-    // Aggregate the wood: cell-layer variables and coarse cells for the rest.
-    let mut cell_mass = vec![MassSum::default(); cell_list.len()];
-    let free: usize = pixels.len();
-    let m = ((free as f64 / STAGE1_WOOD_CELLS as f64).sqrt().ceil() as i32).max(1);
-    let mut coarse: FxHashMap<(u32, i32, i32), usize> = FxHashMap::default();
-    let mut coarse_mass: Vec<MassSum> = Vec::new();
-    let mut fixed = MassSum::default();
-    fixed.add(ctx.solid.mass_g, ctx.solid.centroid_mm);
-    for px in pixels {
-        fixed.add(-px.mass_g, px.centroid_mm);
-        let cell = g.cell_of(px.col, px.row);
-        if let Some(&v) = cell_var.get(&(px.layer as usize, cell)) {
-            cell_mass[v].add(px.mass_g, px.centroid_mm);
-        } else {
-            let key = (px.layer, px.col.div_euclid(m), px.row.div_euclid(m));
-            let v = *coarse.entry(key).or_insert_with(|| {
-                coarse_mass.push(MassSum::default());
-                coarse_mass.len() - 1
-            });
-            coarse_mass[v].add(px.mass_g, px.centroid_mm);
-        }
-    }
-    // Well-conditioned rows: masses in units of the target, lengths in units of the model size.
-    let tgt = ctx.target;
-    let ms = 1.0 / tgt.mass_g.max(1e-12);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for px in pixels {
-        for q in 0..3 {
-            lo = lo.min(px.centroid_mm[q]);
-            hi = hi.max(px.centroid_mm[q]);
-        }
-    }
-    let ls = 1.0 / (hi - lo).max(1e-9);
-    let origin = [tgt.center_xy_mm[0], tgt.center_xy_mm[1], 0.5 * (lo + hi)];
-    let coords = |p: PointMass| -> [f64; 4] {
-        [
-            p.mass_g * ms,
-            (p.centroid_mm[0] - origin[0]) * ls,
-            (p.centroid_mm[1] - origin[1]) * ls,
-            (p.centroid_mm[2] - origin[2]) * ls,
-        ]
-    };
-    let fx = coords(fixed.point());
-    let rhs = [
-        (tgt.mass_g - fixed.mass_g) * ms,
-        -fx[0] * fx[1],
-        -fx[0] * fx[2],
-    ];
-    let build = |integer: bool, objective_mass: bool| -> (Problem, Vec<microlp::Variable>) {
-        let dir = if objective_mass {
-            OptimizationDirection::Maximize
-        } else {
-            OptimizationDirection::Minimize
-        };
-        let mut pr = Problem::new(dir);
-        let mut rows = [Vec::new(), Vec::new(), Vec::new()];
-        let mut add = |pr: &mut Problem, pm: PointMass, int: bool| {
-            let c = coords(pm);
-            let obj = if objective_mass { c[0] } else { c[0] * c[3] };
-            let v = if int {
-                pr.add_integer_var(obj, (0, 1))
-            } else {
-                pr.add_var(obj, (0.0, 1.0))
-            };
-            rows[0].push((v, c[0]));
-            rows[1].push((v, c[0] * c[1]));
-            rows[2].push((v, c[0] * c[2]));
-            v
-        };
-        for w in &coarse_mass {
-            add(&mut pr, w.point(), false);
-        }
-        let wv: Vec<_> = cell_mass
-            .iter()
-            .map(|w| add(&mut pr, w.point(), false))
-            .collect();
-        let bv: Vec<_> = cands.iter().map(|c| add(&mut pr, c.net, integer)).collect();
-        if !objective_mass {
-            for (r, b) in rows.into_iter().zip(rhs) {
-                pr.add_constraint(r, ComparisonOp::Eq, b);
-            }
-        }
-        // Eq. 11 with the mounting grid: the bolts covering a cell in a layer <= its wood.
-        let mut cover: Vec<Vec<(microlp::Variable, f64)>> = vec![Vec::new(); cell_list.len()];
-        for (c, &b) in cands.iter().zip(&bv) {
-            for j in c.layer..c.layer + g.k {
-                cover[cell_var[&(j, c.cell)]].push((b, 1.0));
-            }
-            if c.layer > 0 {
-                let floor = cell_var[&(c.layer - 1, c.cell)];
-                pr.add_constraint([(b, 1.0), (wv[floor], -1.0)], ComparisonOp::Le, 0.0);
-            }
-        }
-        for (row, &w) in cover.into_iter().zip(&wv) {
-            if !row.is_empty() {
-                let mut row = row;
-                row.push((w, -1.0));
-                pr.add_constraint(row, ComparisonOp::Le, 0.0);
-            }
-        }
-        (pr, bv)
-    };
-    let (relax, bv) = build(false, false);
-    let sol = match relax.solve() {
-        Ok(out) => match out.into_solution() {
-            Ok(s) => s,
-            Err(_) => return Err(Error::Invalid("bolt placement LP was interrupted".into())),
-        },
-        Err(microlp::Error::Infeasible) => {
-            return Ok(Err(explain_infeasible(ctx, fixed.mass_g, &build)?));
-        }
-        Err(e) => {
-            // A numerical failure next to infeasibility: the mass bound tells which it was.
-            return match explain_infeasible(ctx, fixed.mass_g, &build)? {
-                why @ Infeasible::TooLight { .. } => Ok(Err(why)),
-                _ => Err(Error::Invalid(format!(
-                    "{}: bolt placement LP failed ({e}); try another --pixel or --bolt",
-                    ctx.path.display()
-                ))),
-            };
-        }
-    };
-    let values: Vec<f64> = bv.iter().map(|&b| sol.var_value(b)).collect();
-    let fractional: Vec<usize> = (0..cands.len())
-        .filter(|&i| values[i] > 1e-6 && values[i] < 1.0 - 1e-6)
-        .collect();
-    if fractional.is_empty() {
-        // An integral relaxation optimum is the MILP optimum.
-        let chosen = (0..cands.len()).filter(|&i| values[i] > 0.5).collect();
-        return Ok(Ok(Placement {
-            chosen,
-            spare: vec![],
-            solver: BoltSolver::Milp,
-        }));
-    }
-    if cands.len() <= MILP_MAX_BOLTS {
-        let (milp, bv) = build(true, false);
-        let mut opts = SolveOptions::default();
-        opts.node_limit = Some(MILP_NODES);
-        if let Ok(microlp::SolveOutcome::Solution(s)) = milp.solve_with(opts) {
-            let chosen = (0..cands.len())
-                .filter(|&i| s.var_value(bv[i]) > 0.5)
-                .collect();
-            let solver = if s.status() == SolutionStatus::Optimal {
-                BoltSolver::Milp
-            } else {
-                BoltSolver::MilpNodeLimit
-            };
-            return Ok(Ok(Placement {
-                chosen,
-                spare: vec![],
-                solver,
-            }));
-        }
-    }
-    let (chosen, spare) = round_keeping_eq11(&values, cands, g.k);
-    Ok(Ok(Placement {
-        chosen,
-        spare,
-        solver: BoltSolver::LpRounded,
-    }))
-}
-
-/// Round a relaxation at 0.5, from the largest value down, skipping a bolt that would share a
-/// cell and layer with one already chosen (two bolts at exactly 0.5 in one Eq. 11 row would both
-/// round up). Returns the chosen bolts and, best first, the fractional ones below 0.5.
-fn round_keeping_eq11(values: &[f64], cands: &[Candidate], k: usize) -> (Vec<usize>, Vec<usize>) {
-    let mut order: Vec<usize> = (0..cands.len()).collect();
-    order.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
-    let mut used: FxHashMap<(usize, (i32, i32)), ()> = FxHashMap::default();
-    let (mut chosen, mut spare) = (Vec::new(), Vec::new());
-    for i in order {
-        let c = &cands[i];
-        if values[i] <= 1e-6 {
-            break;
-        }
-        let free = (c.layer..c.layer + k).all(|j| !used.contains_key(&(j, c.cell)));
-        if values[i] > 0.5 - 1e-9 && free {
-            for j in c.layer..c.layer + k {
-                used.insert((j, c.cell), ());
-            }
-            chosen.push(i);
-        } else if values[i] < 0.5 {
-            spare.push(i);
-        }
-    }
-    (chosen, spare)
-}
-
-/// Why stage 1 has no solution: too light even fully loaded, or the C_G cannot be centred;
-/// `fixed_g` is the shell's mass (the solid less every pixel).
-fn explain_infeasible(
-    ctx: &DesignContext,
-    fixed_g: f64,
-    build: &dyn Fn(bool, bool) -> (Problem, Vec<microlp::Variable>),
-) -> Result<Infeasible> {
-    let (heaviest, _) = build(false, true);
-    let s = heaviest
-        .solve()
-        .map_err(|e| Error::Invalid(format!("bolt mass bound LP failed: {e}")))?
-        .into_solution()
-        .map_err(|_| Error::Invalid("bolt mass bound LP was interrupted".into()))?;
-    // The objective is the fill mass in units of the target, on top of the fixed shell.
-    let heaviest_g = fixed_g + s.objective() * ctx.target.mass_g;
-    Ok(if heaviest_g < ctx.target.mass_g {
-        Infeasible::TooLight {
-            heaviest_g,
-            target_g: ctx.target.mass_g,
-        }
-    } else {
-        Infeasible::CannotCenter {
-            target_g: ctx.target.mass_g,
-        }
-    })
-}
-
 /// Stage 2: fix the chosen bolts and their mounting grid, re-solve the wood, build the plan.
 fn finish(
     ctx: &DesignContext,
     bolt: &BoltType,
     g: &BoltGeometry,
     cands: &[Candidate],
-    placed: Placement,
+    placed: place::Placement,
 ) -> Result<std::result::Result<Plan, Infeasible>> {
     let mut chosen = placed.chosen;
     let mut spare = placed.spare.into_iter();
@@ -684,26 +437,6 @@ mod tests {
         // Pitch 14.98 + 6 = 20.98 mm -> 11 pixels of 2 mm.
         assert_eq!(g.n, 11);
         assert!(g.s_center_mm > 5.3 && g.s_center_mm < 25.3);
-    }
-
-    #[test]
-    fn rounding_keeps_eq_11() {
-        let at = |layer: usize, cell: (i32, i32)| Candidate {
-            layer,
-            cell,
-            net: PointMass::default(),
-        };
-        // k = 4: bolts 0 and 1 share cell (0, 0) on layers 2-4; bolt 2 is elsewhere.
-        let cands = [at(0, (0, 0)), at(2, (0, 0)), at(0, (1, 0)), at(6, (0, 0))];
-        let (chosen, spare) = round_keeping_eq11(&[0.5, 0.5, 0.9, 0.3], &cands, 4);
-        assert_eq!(
-            chosen,
-            vec![2, 0],
-            "one of the two tied bolts, the larger value first"
-        );
-        assert_eq!(spare, vec![3]);
-        let (chosen, _) = round_keeping_eq11(&[0.2, 0.7, 0.0, 1.0], &cands, 4);
-        assert_eq!(chosen, vec![3, 1], "layers 2-5 and 6-9 do not collide");
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //!
 //! In: a [`crate::mesh::pose::PosedMesh`], a waterline and a material. Out: a [`DesignFile`]
 //! (every layer's outline, cuttable region, cut-outs, loading and the report), written as
-//! `design.json`. Owns the plywood stages: [`slice`], [`regions`] (Eq. 10), [`pixels`] (fill
+//! `design.json`. Owns the plywood stages: [`mod@slice`], [`regions`] (Eq. 10), [`pixels`] (fill
 //! variables and cut contours), [`load`] (what a loading adds) with its strategies [`bolts`]
 //! (Sec. 8.1) and [`cast`] (Sec. 8.2).
 
@@ -92,7 +92,7 @@ impl DesignOptions {
 pub struct LayerDesign {
     /// 0 = bottom of the stack.
     pub index: usize,
-    /// The layer spans s in [s_mm[0], s_mm[1]] along the slice direction (mm).
+    /// The layer spans s in `[s_mm[0], s_mm[1]]` along the slice direction (mm).
     pub s_mm: [f64; 2],
     /// A_i: the section at the mid-plane.
     pub outline: MultiPolygon,

@@ -25,6 +25,8 @@
 // Numeric kernels index several parallel arrays by one counter, and `!(x > 0.0)` is how we
 // reject NaN along with non-positive values: both lints fight the clearer form here.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+// Every public item says what it is (and its unit); CI turns this warning into an error.
+#![warn(missing_docs)]
 
 pub mod catalog;
 pub mod error;

@@ -1,5 +1,10 @@
 //! `buoyant verify`: how the design as built will float, before anything is cut.
 //!
+//! In: a design folder (its [`crate::design::DesignFile`] and, after a layout, the
+//! [`crate::layout::job::Job`]). Out: a [`VerifyReport`] (equilibrium, errors, sensitivities, GZ
+//! curves), written as `verify.json` and `gz.png`. On top of the pipeline: it reads the values of
+//! the design and layout stages and floats them with [`crate::physics`].
+//!
 //! The body is the stack of layer outlines (a closed mesh: the cut-outs are sealed inside, so they
 //! count as displacement, Eq. 9) with the mass and centre of gravity of the parts as cut (struts and
 //! strips are removed scaffolding and not part of it) plus the bolts and cast material of the

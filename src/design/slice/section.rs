@@ -125,10 +125,6 @@ fn chain(segs: &[Seg]) -> std::result::Result<Vec<Vec<[f64; 2]>>, (u32, u32)> {
         .map(|(k, g)| (g.start_key, k))
         .collect();
     starts.sort_unstable();
-    let mut next_free: Vec<usize> = vec![0; starts.len()];
-    for (j, _) in starts.iter().enumerate() {
-        next_free[j] = j;
-    }
     let mut used = vec![false; segs.len()];
     let mut loops = Vec::new();
     for first in 0..segs.len() {

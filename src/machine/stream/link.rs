@@ -19,7 +19,6 @@ impl<'a> Link<'a> {
             port,
             buf: Vec::new(),
             lines: VecDeque::new(),
-            last_rx: Instant::now(),
             lost: None,
         }
     }
@@ -52,7 +51,6 @@ impl Link<'_> {
             match self.port.read(&mut self.buf, left) {
                 Ok(0) => {}
                 Ok(_) => {
-                    self.last_rx = Instant::now();
                     while let Some(i) = self.buf.iter().position(|&b| b == b'\n') {
                         let raw: Vec<u8> = self.buf.drain(..=i).collect();
                         let s = String::from_utf8_lossy(&raw)

@@ -543,7 +543,6 @@ struct Link<'a> {
     port: &'a mut dyn Port,
     buf: Vec<u8>,
     lines: VecDeque<String>,
-    last_rx: Instant,
     lost: Option<String>,
 }
 

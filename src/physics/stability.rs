@@ -459,6 +459,54 @@ pub struct GzCurve {
     pub equilibria: Vec<GzEquilibrium>,
 }
 
+/// The heel (deg) where GZ crosses zero between the samples `lo` and `hi` (GZ of opposite signs):
+/// Newton with the hydrostatic slope from the better end, kept inside the bracket (bisection when a
+/// step would leave it, e.g. across a deck edge).
+fn refine_crossing(
+    body: &Body,
+    axis: [f64; 2],
+    lo: (GzPoint, GzSample),
+    hi: (GzPoint, GzSample),
+    zero: f64,
+) -> f64 {
+    let ((p, s_lo), (q, s_hi)) = (lo, hi);
+    let (mut l, mut r) = (p.heel_deg, q.heel_deg);
+    let gl = p.gz_mm;
+    let (mut at, mut best) = if p.gz_mm.abs() <= q.gz_mm.abs() {
+        (l, s_lo)
+    } else {
+        (r, s_hi)
+    };
+    let mut m = at;
+    for _ in 0..60 {
+        let step = -best.gz_mm / best.slope_mm;
+        if best.gz_mm.abs() < zero || step.abs() < 1e-10 || (r - l) < 1e-10 {
+            m = if (at + step) > l && (at + step) < r {
+                at + step
+            } else {
+                at
+            };
+            break;
+        }
+        m = if step.is_finite() && at + step > l && at + step < r {
+            at + step
+        } else {
+            0.5 * (l + r)
+        };
+        let Some(s) = gz_sample(body, axis, m, Some(best.waterline_at(at, m))) else {
+            break;
+        };
+        if (s.gz_mm < 0.0) == (gl < 0.0) {
+            l = m;
+        } else {
+            r = m;
+        }
+        at = m;
+        best = s;
+    }
+    m
+}
+
 /// GZ from 0 to 180 degrees in `step_deg` steps about `axis` (trim held fixed), with the zero
 /// crossings refined by regula falsi.
 pub fn gz_curve(body: &Body, axis: [f64; 2], step_deg: f64) -> GzCurve {
@@ -505,42 +553,13 @@ pub fn gz_curve(body: &Body, axis: [f64; 2], step_deg: f64) -> GzCurve {
         }
         let Some(sn) = next else { continue };
         if sn != 0.0 && sn != sp {
-            // Newton with the hydrostatic slope from the better end, kept inside the bracket
-            // (bisection when a step would leave it, e.g. across a deck edge).
-            let (mut l, mut r) = (p.heel_deg, points[i + 1].heel_deg);
-            let gl = p.gz_mm;
-            let (mut at, mut best) = if p.gz_mm.abs() <= points[i + 1].gz_mm.abs() {
-                (l, samples[i])
-            } else {
-                (r, samples[i + 1])
-            };
-            let mut m = at;
-            for _ in 0..60 {
-                let step = -best.gz_mm / best.slope_mm;
-                if best.gz_mm.abs() < zero || step.abs() < 1e-10 || (r - l) < 1e-10 {
-                    m = if (at + step) > l && (at + step) < r {
-                        at + step
-                    } else {
-                        at
-                    };
-                    break;
-                }
-                m = if step.is_finite() && at + step > l && at + step < r {
-                    at + step
-                } else {
-                    0.5 * (l + r)
-                };
-                let Some(s) = gz_sample(body, axis, m, Some(best.waterline_at(at, m))) else {
-                    break;
-                };
-                if (s.gz_mm < 0.0) == (gl < 0.0) {
-                    l = m;
-                } else {
-                    r = m;
-                }
-                at = m;
-                best = s;
-            }
+            let m = refine_crossing(
+                body,
+                axis,
+                (p, samples[i]),
+                (points[i + 1], samples[i + 1]),
+                zero,
+            );
             equilibria.push(GzEquilibrium {
                 heel_deg: m,
                 stable: sp < 0.0,

@@ -8,7 +8,8 @@ use crate::design::load::MassSum;
 use crate::design::slice::Slices;
 use crate::layout::job::{Job, Polyline};
 use crate::mesh::Mesh;
-use crate::physics::stability::{self, Body, Equilibrium, GzCurve, gz_curve, heel_trim};
+use crate::physics::stability::gz::{GzCurve, gz_curve};
+use crate::physics::stability::{self, Body, Equilibrium, heel_trim};
 use crate::verify::{Afloat, AsBuilt, SheetShares};
 use crate::{Error, Result};
 

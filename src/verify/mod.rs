@@ -33,7 +33,8 @@ use crate::design::DesignFile;
 use crate::layout::job::Job;
 use crate::mesh::Mesh;
 use crate::physics::lp::PointMass;
-use crate::physics::stability::{Equilibrium, GzCurve};
+use crate::physics::stability::Equilibrium;
+use crate::physics::stability::gz::GzCurve;
 use crate::util::timings::Timings;
 use crate::{Error, Result};
 

@@ -2,7 +2,7 @@
 
 use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
-use crate::physics::stability::GzCurve;
+use crate::physics::stability::gz::GzCurve;
 use crate::verify::VerifyReport;
 use crate::{Error, Result};
 

@@ -50,8 +50,6 @@ pub struct Layout {
     pub pieces: Vec<Piece>,
     /// Sheets against the lower bound, utilisation, parts in holes, nesting time.
     pub report: NestReport,
-    /// Kerf applied to the cut paths (mm).
-    pub kerf_mm: f64,
 }
 
 /// The nesting parts of `pieces`: their kerf-offset cut paths, grouped by layer.
@@ -79,19 +77,18 @@ pub fn lay_out(
     kerf_mm: f64,
     stage: &dyn Fn(&str),
 ) -> Result<Layout> {
-    let kerf = kerf_mm;
     let mut no = NestOptions::new(sheet);
     no.bed_mm = Some(bed_mm);
     let usable = no.usable_rect_mm();
     stage("parts: struts, strip, labels, kerf");
     let popts = PartsOptions {
-        kerf_mm: kerf,
+        kerf_mm,
         // The strip goes where every piece fits the usable sheet, when some side allows it.
         fit_mm: Some([usable[2] - usable[0], usable[3] - usable[1]]),
         ..opts.parts.clone()
     };
     // Cut paths already carry half the kerf; keep the profile's margin between neighbouring cuts.
-    no.spacing_mm = kerf + sheet.margin_mm;
+    no.spacing_mm = kerf_mm + sheet.margin_mm;
     no.rotation = opts.rotation;
     no.part_in_part = opts.part_in_part;
     no.order = opts.order;
@@ -116,7 +113,6 @@ pub fn lay_out(
         job,
         pieces,
         report: layouts.report,
-        kerf_mm: kerf,
     })
 }
 

@@ -107,11 +107,7 @@ fn outset(grid: &Grid, p: &Polygon, d: f64) -> Result<Polygon> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::layout::parts::geom::rect;
-
-    fn square(x0: f64, y0: f64, side: f64) -> Ring {
-        rect(x0, y0, x0 + side, y0 + side)
-    }
+    use crate::layout::parts::geom::tests::square;
 
     #[test]
     fn outset_grows_the_outer_ring_and_shrinks_the_hole() {

@@ -186,10 +186,11 @@ pub(super) fn clip_rings_inside(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    fn square(x0: f64, y0: f64, side: f64) -> Ring {
+    /// An axis-aligned square ring (counter-clockwise) with its lower-left corner at (x0, y0).
+    pub(in crate::layout::parts) fn square(x0: f64, y0: f64, side: f64) -> Ring {
         rect(x0, y0, x0 + side, y0 + side)
     }
 

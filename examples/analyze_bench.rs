@@ -7,9 +7,9 @@
 use std::path::Path;
 use std::time::Instant;
 
+use buoyant::mesh::load;
 use buoyant::mesh::pose::{PoseSpec, pose};
 use buoyant::mesh::shapes::torus;
-use buoyant::mesh::{Units, load};
 use buoyant::physics::hydrostatics::hydrostatics;
 
 fn main() {
@@ -53,7 +53,7 @@ fn main() {
 
 fn measure(file: &Path) {
     let t = Instant::now();
-    let loaded = load(file, Units::Mm).unwrap();
+    let loaded = load(file, &Default::default()).unwrap();
     let t_load = t.elapsed();
     let posed = pose(&loaded.mesh, &PoseSpec::default()).unwrap();
     let t_pose = t.elapsed();

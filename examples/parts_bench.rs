@@ -23,7 +23,7 @@ fn main() -> anyhow::Result<()> {
     let height_mm: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(150.0);
     let dir = tempfile::tempdir()?;
     let model = AnalyzeOptions {
-        units: Default::default(),
+        load: Default::default(),
         pose: PoseSpec {
             orientation: Orientation::Up([0.0, 0.0, 1.0]),
             scale: None,

@@ -5,22 +5,26 @@
 use std::path::Path;
 use std::time::Instant;
 
+use buoyant::mesh::load;
 use buoyant::mesh::pose::{PoseSpec, Waterline};
-use buoyant::mesh::{Units, load};
 use buoyant::physics::analyze::AnalyzeOptions;
 use buoyant::print::{PrintOptions, print};
 use buoyant::util::timings::Timings;
 
 fn main() {
     let spot = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/spot.stl");
-    let v = load(&spot, Units::Mm).unwrap().mesh.volume_and_centroid().0;
+    let v = load(&spot, &Default::default())
+        .unwrap()
+        .mesh
+        .volume_and_centroid()
+        .0;
     // Uniform scale for 140 cm3.
     let scale = (140_000.0 / v).cbrt();
     let dir = tempfile::tempdir().unwrap();
     for voxel in [1.0, 0.5] {
         let opts = PrintOptions {
             model: AnalyzeOptions {
-                units: Units::Mm,
+                load: Default::default(),
                 pose: PoseSpec {
                     scale: Some(scale),
                     ..Default::default()

@@ -161,7 +161,10 @@ impl PoseArgs {
         density_g_cm3: Option<f64>,
     ) -> anyhow::Result<buoyant::physics::analyze::AnalyzeOptions> {
         Ok(buoyant::physics::analyze::AnalyzeOptions {
-            units: self.units()?,
+            load: buoyant::mesh::LoadOptions {
+                units: self.units()?,
+                ..Default::default()
+            },
             pose: self.pose()?,
             waterline: self.waterline()?,
             fluid_density_g_cm3: self.fluid_density()?,

@@ -111,9 +111,9 @@ fn box_is_hollowed_to_float_at_the_request() {
 #[test]
 fn tilted_slicing_keeps_the_hydrostatics() {
     use buoyant::mesh::pose::{PoseSpec, pose};
-    use buoyant::mesh::{Mesh, Units, load};
+    use buoyant::mesh::{Mesh, load};
     use buoyant::physics::hydrostatics::hydrostatics;
-    let spot = load(&data("spot.stl"), Units::Mm).unwrap().mesh;
+    let spot = load(&data("spot.stl"), &Default::default()).unwrap().mesh;
     let posed = pose(
         &spot,
         &PoseSpec {

@@ -6,13 +6,13 @@ use std::path::Path;
 
 use buoyant::mesh::pose::{Orientation, PoseSpec, pose};
 use buoyant::mesh::shapes::{cuboid, torus, uv_sphere};
-use buoyant::mesh::{Mesh, Units, load};
+use buoyant::mesh::{LoadOptions, Mesh, Units, load};
 use buoyant::physics::hydrostatics::{
     Hydrostatics, equilibrium_waterline_mm, hydrostatics, solid_mass,
 };
 
 fn data(name: &str) -> Mesh {
-    load(&common::data(name), Units::Mm).unwrap().mesh
+    load(&common::data(name), &Default::default()).unwrap().mesh
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -175,7 +175,10 @@ fn closed_forms() {
 fn cup_cavity_case() {
     let cup = load(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cup_open.stl"),
-        Units::Cm,
+        &LoadOptions {
+            units: Units::Cm,
+            ..Default::default()
+        },
     )
     .unwrap()
     .mesh;

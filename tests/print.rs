@@ -4,8 +4,8 @@ mod common;
 
 use common::{data, run_here as run};
 
+use buoyant::mesh::load;
 use buoyant::mesh::shapes::cuboid;
-use buoyant::mesh::{Units, load};
 use buoyant::print::voxel::point_triangle_dist2;
 
 #[test]
@@ -66,7 +66,7 @@ fn sphere_half_submerged_is_hollowed_to_the_right_mass() {
 
     // The STL loads back through our own loader as closed, with one void.
     let stl = dir.path().join("hollowed.stl");
-    let loaded = load(&stl, Units::Mm).expect("output is a valid closed mesh");
+    let loaded = load(&stl, &Default::default()).expect("output is a valid closed mesh");
     assert!(
         loaded.warnings.iter().all(|w| !w.contains("inside-out")),
         "{:?}",

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use buoyant::design::DesignOptions;
 use buoyant::design::load::LoadKind;
+use buoyant::mesh::load;
 use buoyant::mesh::pose::{Orientation, PoseSpec, Waterline};
-use buoyant::mesh::{Units, load};
 use buoyant::physics::analyze::AnalyzeOptions;
 
 /// A shipped test mesh (`tests/data/NAME.stl`).
@@ -17,7 +17,11 @@ pub fn mesh(name: &str) -> PathBuf {
 
 /// The scale that gives `mesh` a volume of `volume_mm3`.
 pub fn scale_to(mesh: &Path, volume_mm3: f64) -> f64 {
-    let v = load(mesh, Units::Mm).unwrap().mesh.volume_and_centroid().0;
+    let v = load(mesh, &Default::default())
+        .unwrap()
+        .mesh
+        .volume_and_centroid()
+        .0;
     (volume_mm3 / v).cbrt()
 }
 
@@ -32,7 +36,7 @@ pub fn design_options(
     out: &Path,
 ) -> DesignOptions {
     let model = AnalyzeOptions {
-        units: Units::Mm,
+        load: Default::default(),
         pose: PoseSpec {
             orientation: Orientation::Up(up),
             scale: Some(scale_to(mesh, volume_mm3)),

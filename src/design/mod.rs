@@ -190,7 +190,7 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     let Some(w) = m.waterline else {
         return Err(Error::Invalid("give --waterline (e.g. 40% or 35mm)".into()));
     };
-    let loaded = mesh::load(path, m.units)?;
+    let loaded = mesh::load(path, &m.load)?;
     let posed = pose::pose(&loaded.mesh, &m.pose)?;
     let h = w.resolve_mm(posed.height_mm());
     timings.lap("load + pose");

@@ -13,6 +13,8 @@
 pub mod pose;
 mod read;
 pub mod shapes;
+mod shells;
+mod weld;
 
 use std::path::Path;
 use std::str::FromStr;
@@ -63,6 +65,68 @@ impl FromStr for Units {
     }
 }
 
+/// Default weld tolerance, as a fraction of the bounding-box diagonal.
+pub const DEFAULT_WELD_TOLERANCE: f64 = 1e-6;
+
+/// Default largest mesh file read (bytes): 2 GiB, about 43 M binary STL triangles.
+pub const DEFAULT_MAX_FILE_BYTES: u64 = 2 << 30;
+
+/// How to read a mesh file and repair what downloads commonly get wrong.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoadOptions {
+    /// Unit of the numbers in the file.
+    pub units: Units,
+    /// Vertices closer than this fraction of the bounding-box diagonal are merged; 0 merges
+    /// identical positions only.
+    pub weld_tolerance: f64,
+    /// Union shells that intersect each other (true), or refuse such a mesh (false).
+    pub union: bool,
+    /// Largest file read (bytes); bigger files are refused before reading.
+    pub max_file_bytes: u64,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        LoadOptions {
+            units: Units::Mm,
+            weld_tolerance: DEFAULT_WELD_TOLERANCE,
+            union: true,
+            max_file_bytes: DEFAULT_MAX_FILE_BYTES,
+        }
+    }
+}
+
+/// How [`Mesh::build`] turns positions and triangles into a mesh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BuildOptions {
+    /// Vertices closer than this are merged (mm); 0 merges identical positions only.
+    pub weld_tolerance_mm: f64,
+    /// Test shells against each other for intersections (skipped for generated meshes).
+    pub check_intersections: bool,
+    /// Union intersecting shells (true) or refuse them (false); only with `check_intersections`.
+    pub union: bool,
+}
+
+impl BuildOptions {
+    /// Identical positions welded, shells trusted not to intersect.
+    pub const EXACT: BuildOptions = BuildOptions {
+        weld_tolerance_mm: 0.0,
+        check_intersections: false,
+        union: false,
+    };
+}
+
+/// What [`Mesh::build`] found and repaired.
+#[derive(Debug, Clone, Default)]
+pub struct Repairs {
+    /// Triangles dropped because two corners were the same vertex (in the file or after welding).
+    pub degenerate_dropped: usize,
+    /// Vertices merged into a neighbour closer than the weld tolerance.
+    pub welded_vertices: usize,
+    /// The same, and whatever else was fixed or noticed, in words.
+    pub warnings: Vec<String>,
+}
+
 /// A closed, oriented, manifold triangle mesh in millimetres (see the module doc for guarantees).
 #[derive(Debug, Clone)]
 pub struct Mesh {
@@ -81,7 +145,11 @@ pub struct LoadedMesh {
     pub mesh: Mesh,
     /// Triangles in the file.
     pub triangles_read: usize,
-    /// Human-readable warnings (degenerate faces dropped, shells flipped, ...).
+    /// Triangles dropped because two corners were the same vertex (in the file or after welding).
+    pub degenerate_dropped: usize,
+    /// Vertices merged into a neighbour closer than the weld tolerance.
+    pub welded_vertices: usize,
+    /// Human-readable warnings and notes (degenerate faces dropped, shells flipped, ...).
     pub warnings: Vec<String>,
 }
 
@@ -163,16 +231,29 @@ impl Mesh {
         }
     }
 
-    /// Build and validate a mesh from positions (mm) and triangles; `source` names the input in
-    /// errors. Degenerate triangles (a repeated vertex) are dropped and shells that are inside-out
-    /// for their nesting depth are flipped; both are reported as warnings.
+    /// Build and validate a mesh from positions (mm) and triangles, welding identical vertices
+    /// only and trusting that shells do not intersect (for meshes this crate generates); `source`
+    /// names the input in errors. Degenerate triangles (a repeated vertex) are dropped and shells
+    /// that are inside-out for their nesting depth are flipped; both are reported as warnings.
     pub fn from_indexed(
         vertices: Vec<[f64; 3]>,
         faces: Vec<[u32; 3]>,
         source: &Path,
     ) -> Result<(Mesh, Vec<String>)> {
+        let (mesh, repairs) = Mesh::build(vertices, faces, source, &BuildOptions::EXACT)?;
+        Ok((mesh, repairs.warnings))
+    }
+
+    /// Build and validate a mesh from positions (mm) and triangles as `opts` asks: weld vertices
+    /// closer than a tolerance, then check shells for intersections and union them (or refuse).
+    pub fn build(
+        vertices: Vec<[f64; 3]>,
+        faces: Vec<[u32; 3]>,
+        source: &Path,
+        opts: &BuildOptions,
+    ) -> Result<(Mesh, Repairs)> {
         let err = |m: String| Error::mesh(source, m);
-        let mut warnings = Vec::new();
+        let mut repairs = Repairs::default();
         if let Some(i) = vertices
             .iter()
             .position(|p| p.iter().any(|c| !c.is_finite()))
@@ -188,20 +269,19 @@ impl Mesh {
                 nv
             )));
         }
-        let before = faces.len();
-        let mut faces: Vec<[u32; 3]> = faces
-            .into_iter()
-            .filter(|f| f[0] != f[1] && f[1] != f[2] && f[2] != f[0])
-            .collect();
-        let dropped = before - faces.len();
+        let (faces, dropped) = drop_degenerate(faces);
         if dropped > 0 {
-            warnings.push(format!(
+            repairs.warnings.push(format!(
                 "{dropped} degenerate triangle(s) (two corners at the same point) dropped"
             ));
         }
+        repairs.degenerate_dropped = dropped;
         if faces.is_empty() {
             return Err(err("contains no usable triangles".into()));
         }
+        let (vertices, faces, neighbors) =
+            weld::weld_and_match(vertices, faces, opts.weld_tolerance_mm, &mut repairs)
+                .map_err(err)?;
         let zero_area = faces
             .par_iter()
             .filter(|f| {
@@ -214,14 +294,21 @@ impl Mesh {
             })
             .count();
         if zero_area > 0 {
-            warnings.push(format!(
+            repairs.warnings.push(format!(
                 "{zero_area} zero-area triangle(s) with three distinct corners kept (they carry no area)"
             ));
         }
+        let mesh = Mesh::with_neighbors(vertices, faces, neighbors);
+        let mesh = shells::resolve(mesh, opts, source, &mut repairs.warnings)?;
+        Ok((mesh, repairs))
+    }
 
-        let neighbors = match_edges(&vertices, &faces).map_err(err)?;
-
-        // Shells: faces connected across edges.
+    /// A mesh from matched faces: labels the shells (faces connected across edges).
+    fn with_neighbors(
+        vertices: Vec<[f64; 3]>,
+        faces: Vec<[u32; 3]>,
+        neighbors: Vec<[u32; 3]>,
+    ) -> Mesh {
         let mut dsu = Dsu::new(faces.len());
         for (f, nb) in neighbors.iter().enumerate() {
             for &g in nb {
@@ -229,16 +316,13 @@ impl Mesh {
             }
         }
         let (shell_of_face, shells) = dsu.labels();
-        let mut mesh = Mesh {
+        Mesh {
             vertices,
-            faces: Vec::new(),
+            faces,
             neighbors,
             shell_of_face,
             shells,
-        };
-        std::mem::swap(&mut mesh.faces, &mut faces);
-        fix_shell_orientation(&mut mesh, &mut warnings);
-        Ok((mesh, warnings))
+        }
     }
 
     /// Write the mesh as binary STL (float32, as every STL is).
@@ -258,6 +342,17 @@ impl Mesh {
         stl_io::write_stl(&mut buf, tris.iter()).map_err(|e| Error::io(path, e))?;
         crate::util::fsutil::write_atomic(path, &buf)
     }
+}
+
+/// Triangles without a repeated corner, and how many had one.
+fn drop_degenerate(faces: Vec<[u32; 3]>) -> (Vec<[u32; 3]>, usize) {
+    let before = faces.len();
+    let faces: Vec<[u32; 3]> = faces
+        .into_iter()
+        .filter(|f| f[0] != f[1] && f[1] != f[2] && f[2] != f[0])
+        .collect();
+    let dropped = before - faces.len();
+    (faces, dropped)
 }
 
 /// Pair every directed edge with its reverse; returns per-face neighbours or a message saying
@@ -351,90 +446,6 @@ fn match_edges(
     Ok(neighbors)
 }
 
-/// Flip shells whose orientation does not match their nesting depth: an outermost shell must enclose
-/// positive volume, a shell inside it negative (a void), and so on.
-fn fix_shell_orientation(mesh: &mut Mesh, warnings: &mut Vec<String>) {
-    let n = mesh.shells;
-    let mut volume = vec![0.0f64; n];
-    let mut bbox = vec![([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]); n];
-    let mut probe: Vec<Option<[f64; 3]>> = vec![None; n];
-    let (lo, hi) = mesh.bounds();
-    let o = [
-        0.5 * (lo[0] + hi[0]),
-        0.5 * (lo[1] + hi[1]),
-        0.5 * (lo[2] + hi[2]),
-    ];
-    for f in 0..mesh.faces.len() {
-        let s = mesh.shell_of_face[f] as usize;
-        let t = mesh.triangle(f);
-        volume[s] += det3(sub(t[0], o), sub(t[1], o), sub(t[2], o)) / 6.0;
-        for p in t {
-            for k in 0..3 {
-                bbox[s].0[k] = bbox[s].0[k].min(p[k]);
-                bbox[s].1[k] = bbox[s].1[k].max(p[k]);
-            }
-        }
-        if probe[s].is_none() && cross(sub(t[1], t[0]), sub(t[2], t[0])) != [0.0; 3] {
-            probe[s] = Some([
-                (t[0][0] + t[1][0] + t[2][0]) / 3.0,
-                (t[0][1] + t[1][1] + t[2][1]) / 3.0,
-                (t[0][2] + t[1][2] + t[2][2]) / 3.0,
-            ]);
-        }
-    }
-    let mut depth = vec![0u32; n];
-    if n > 1 {
-        let mut faces_of: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for (f, &s) in mesh.shell_of_face.iter().enumerate() {
-            faces_of[s as usize].push(f as u32);
-        }
-        for s in 0..n {
-            let Some(p) = probe[s] else { continue };
-            for t in 0..n {
-                if t == s || !(0..3).all(|k| bbox[t].0[k] <= p[k] && p[k] <= bbox[t].1[k]) {
-                    continue;
-                }
-                let w = vertical_winding(
-                    faces_of[t].iter().map(|&f| mesh.triangle(f as usize)),
-                    p,
-                    true,
-                );
-                if w != 0 {
-                    depth[s] += 1;
-                }
-            }
-        }
-    }
-    let mut flipped = Vec::new();
-    for s in 0..n {
-        let want_positive = depth[s].is_multiple_of(2);
-        if volume[s] != 0.0 && (volume[s] > 0.0) != want_positive {
-            flipped.push(s);
-        }
-    }
-    if flipped.is_empty() {
-        return;
-    }
-    let flip: Vec<bool> = (0..n).map(|s| flipped.contains(&s)).collect();
-    for f in 0..mesh.faces.len() {
-        if flip[mesh.shell_of_face[f] as usize] {
-            let [a, b, c] = mesh.faces[f];
-            mesh.faces[f] = [a, c, b];
-            // Edges (a,b),(b,c),(c,a) become (a,c),(c,b),(b,a): local edge 0 is old 2, 1 is old 1, 2 is old 0.
-            let [n0, n1, n2] = mesh.neighbors[f];
-            mesh.neighbors[f] = [n2, n1, n0];
-        }
-    }
-    if n == 1 {
-        warnings.push("mesh was inside-out (negative volume): flipped all triangles".into());
-    } else {
-        warnings.push(format!(
-            "{} of {n} shells were inside-out for their nesting (outer shells face out, voids face in): flipped",
-            flipped.len()
-        ));
-    }
-}
-
 /// Winding number of `p` against a closed triangle set, counted along the vertical ray from `p`
 /// (upward when `up`, else downward). Points on shared edges and vertices are counted once by a
 /// half-open (top-left) rule, so a closed surface gives an exact integer.
@@ -510,39 +521,41 @@ fn covers(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i32 {
     s
 }
 
-/// Read a mesh file (STL binary/ASCII or OBJ, by extension), convert it to millimetres, weld
-/// identical vertices and validate it.
-pub fn load(path: &Path, units: Units) -> Result<LoadedMesh> {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
-    let (positions, faces, triangles_read) = match ext.as_str() {
-        "stl" => read::read_stl(path)?,
-        "obj" => read::read_obj(path)?,
-        _ => {
-            return Err(Error::mesh(
-                path,
-                format!(
-                    "unknown mesh extension '{}': buoyant reads .stl (binary or ASCII) and .obj",
-                    if ext.is_empty() {
-                        "(none)".to_string()
-                    } else {
-                        format!(".{ext}")
-                    }
-                ),
-            ));
-        }
-    };
-    let k = units.mm_per_unit();
-    let vertices: Vec<[f64; 3]> = positions
+/// Read a mesh file (STL binary/ASCII or OBJ), convert it to millimetres, weld close vertices,
+/// validate it and union intersecting shells, as `opts` asks.
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
+    let raw = read::read(path, opts.max_file_bytes)?;
+    let k = opts.units.mm_per_unit();
+    let vertices: Vec<[f64; 3]> = raw
+        .positions
         .into_iter()
-        .map(|p| [p[0] as f64 * k, p[1] as f64 * k, p[2] as f64 * k])
+        .map(|p| [p[0] * k, p[1] * k, p[2] * k])
         .collect();
-    let (mesh, warnings) = Mesh::from_indexed(vertices, faces, path)?;
+    if !(opts.weld_tolerance >= 0.0 && opts.weld_tolerance.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--weld-tolerance {} must be a fraction of the bounding-box diagonal >= 0 (e.g. 1e-6, or 0 for exact)",
+            opts.weld_tolerance
+        )));
+    }
+    let (lo, hi) = bounds_of(&vertices);
+    let diagonal = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+    let build = BuildOptions {
+        weld_tolerance_mm: if diagonal.is_finite() {
+            opts.weld_tolerance * diagonal
+        } else {
+            0.0
+        },
+        check_intersections: true,
+        union: opts.union,
+    };
+    let (mesh, mut repairs) = Mesh::build(vertices, raw.faces, path, &build)?;
+    let mut warnings = raw.notes;
+    warnings.append(&mut repairs.warnings);
     Ok(LoadedMesh {
         mesh,
-        triangles_read,
+        triangles_read: raw.triangles_read,
+        degenerate_dropped: repairs.degenerate_dropped,
+        welded_vertices: repairs.welded_vertices,
         warnings,
     })
 }

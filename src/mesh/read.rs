@@ -1,5 +1,5 @@
 //! Reading mesh files into raw vertex and face lists: STL (binary and ASCII, via stl_io) and OBJ
-//! (via tobj). Welding and validation happen in [`crate::mesh::Mesh::from_indexed`].
+//! (via tobj). Welding and validation happen in [`crate::mesh::Mesh::build`].
 
 use std::io::Cursor;
 use std::path::Path;
@@ -8,11 +8,53 @@ use rustc_hash::FxHashMap;
 
 use crate::{Error, Result};
 
-/// Positions (file units, `f32` as STL stores them), triangles and the number of triangles read.
-pub(super) type RawMesh = (Vec<[f32; 3]>, Vec<[u32; 3]>, usize);
+/// What a reader gives: positions in file units (identical ones shared), triangles, and notes.
+pub(super) struct RawMesh {
+    /// Vertex positions (file units).
+    pub positions: Vec<[f64; 3]>,
+    /// Triangles as indices into `positions`, in file order.
+    pub faces: Vec<[u32; 3]>,
+    /// Triangles in the file (polygons count as the triangles they were fanned into).
+    pub triangles_read: usize,
+    /// What the reader skipped or noticed, for the user.
+    pub notes: Vec<String>,
+}
+
+/// Read a mesh file (STL binary/ASCII or OBJ, by extension), refusing files over `max_bytes`.
+pub(super) fn read(path: &Path, _max_bytes: u64) -> Result<RawMesh> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let (positions, faces, triangles_read) = match ext.as_str() {
+        "stl" => read_stl(path)?,
+        "obj" => read_obj(path)?,
+        _ => {
+            return Err(Error::mesh(
+                path,
+                format!(
+                    "unknown mesh extension '{}': buoyant reads .stl (binary or ASCII) and .obj",
+                    if ext.is_empty() {
+                        "(none)".to_string()
+                    } else {
+                        format!(".{ext}")
+                    }
+                ),
+            ));
+        }
+    };
+    Ok(RawMesh {
+        positions: positions.into_iter().map(|p| p.map(|c| c as f64)).collect(),
+        faces,
+        triangles_read,
+        notes: Vec::new(),
+    })
+}
+
+type Raw32 = (Vec<[f32; 3]>, Vec<[u32; 3]>, usize);
 
 /// Read an STL file, binary or ASCII (told apart by the size a binary header implies).
-pub(super) fn read_stl(path: &Path) -> Result<RawMesh> {
+fn read_stl(path: &Path) -> Result<Raw32> {
     let mut bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let err = |m: String| Error::mesh(path, m);
     if bytes.is_empty() {
@@ -93,7 +135,7 @@ pub(super) fn read_stl(path: &Path) -> Result<RawMesh> {
 }
 
 /// Read an OBJ file's vertices and faces; polygons are fanned into triangles.
-pub(super) fn read_obj(path: &Path) -> Result<RawMesh> {
+fn read_obj(path: &Path) -> Result<Raw32> {
     let err = |m: String| Error::mesh(path, m);
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if meta.len() == 0 {

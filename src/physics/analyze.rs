@@ -5,7 +5,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::mesh::pose::{self, PoseSpec, PosedMesh, Waterline};
-use crate::mesh::{self, LoadedMesh, Units};
+use crate::mesh::{self, LoadOptions, LoadedMesh};
 use crate::physics::hydrostatics::{self, Hydrostatics, SolidMass};
 use crate::util::timings::Timings;
 use crate::{Error, Result};
@@ -13,8 +13,8 @@ use crate::{Error, Result};
 /// What to analyze: units, pose, waterline, densities.
 #[derive(Debug, Clone, Default)]
 pub struct AnalyzeOptions {
-    /// Unit of the numbers in the mesh file.
-    pub units: Units,
+    /// How to read the mesh file: units, weld tolerance, union of intersecting shells, size limit.
+    pub load: LoadOptions,
     /// Orientation and size.
     pub pose: PoseSpec,
     /// Requested waterline; with `None`, the waterline where the solid of `density_g_cm3` floats.
@@ -109,7 +109,7 @@ pub struct AnalyzeReport {
 
 /// Load, pose and analyze a mesh file.
 pub fn analyze(path: &Path, opts: &AnalyzeOptions, timings: &mut Timings) -> Result<AnalyzeReport> {
-    let loaded = mesh::load(path, opts.units)?;
+    let loaded = mesh::load(path, &opts.load)?;
     timings.lap("load + weld + validate");
     let posed = pose::pose(&loaded.mesh, &opts.pose)?;
     timings.lap("pose");

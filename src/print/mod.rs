@@ -84,7 +84,7 @@ pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<
     let material = Catalog::new(None).print(&opts.material)?;
     let rho = material.density_g_cm3;
     let m = &opts.model;
-    let loaded = mesh::load(path, m.units)?;
+    let loaded = mesh::load(path, &m.load)?;
     let posed = pose::pose(&loaded.mesh, &m.pose)?;
     let mesh = posed.mesh();
     timings.lap("load + pose");

@@ -333,7 +333,6 @@ mod tests {
     use super::*;
     use crate::design::load::{BoltPlacement, LoadKind, LoadReport};
     use crate::design::{DesignOptions, design};
-    use crate::mesh::Units;
     use crate::mesh::pose::{PoseSpec, Waterline};
     use crate::mesh::shapes::cuboid;
     use crate::physics::analyze::AnalyzeOptions;
@@ -350,7 +349,7 @@ mod tests {
                 .write_stl(&stl)
                 .unwrap();
             let model = AnalyzeOptions {
-                units: Units::Mm,
+                load: Default::default(),
                 pose: PoseSpec::default(),
                 waterline: Some(Waterline::Mm(25.0)),
                 fluid_density_g_cm3: 1.0,

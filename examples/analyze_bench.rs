@@ -7,15 +7,15 @@
 use std::path::Path;
 use std::time::Instant;
 
-use buoyant::mesh::load;
 use buoyant::mesh::pose::{PoseSpec, pose};
 use buoyant::mesh::shapes::torus;
+use buoyant::mesh::{LoadOptions, load};
 use buoyant::physics::hydrostatics::hydrostatics;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    if args.len() == 3 && args[1] == "--measure" {
-        measure(Path::new(&args[2]));
+    if args.len() == 4 && args[1] == "--measure" {
+        measure(Path::new(&args[2]), args[3].parse().unwrap());
         return;
     }
     let tris: usize = args
@@ -41,19 +41,27 @@ fn main() {
     );
     drop(mesh);
     let exe = std::env::current_exe().unwrap();
-    for _ in 0..3 {
+    // The default tolerant weld three times, then exact welding once for comparison.
+    let tolerance = buoyant::mesh::DEFAULT_WELD_TOLERANCE.to_string();
+    for weld in [tolerance.as_str(), &tolerance, &tolerance, "0"] {
         let out = std::process::Command::new(&exe)
             .arg("--measure")
             .arg(&file)
+            .arg(weld)
             .output()
             .unwrap();
         print!("{}", String::from_utf8_lossy(&out.stdout));
     }
 }
 
-fn measure(file: &Path) {
+/// Time one load (weld tolerance `weld`, fraction of the diagonal) and analysis; print a line.
+fn measure(file: &Path, weld: f64) {
     let t = Instant::now();
-    let loaded = load(file, &Default::default()).unwrap();
+    let opts = LoadOptions {
+        weld_tolerance: weld,
+        ..Default::default()
+    };
+    let loaded = load(file, &opts).unwrap();
     let t_load = t.elapsed();
     let posed = pose(&loaded.mesh, &PoseSpec::default()).unwrap();
     let t_pose = t.elapsed();
@@ -61,9 +69,10 @@ fn measure(file: &Path) {
     let t_all = t.elapsed();
     let peak = buoyant::util::timings::peak_rss_kib().unwrap_or(0) as f64 / 1024.0;
     println!(
-        "{} triangles: load+weld+validate {:.0} ms, pose {:.0} ms, hydrostatics {:.0} ms, total {:.0} ms, \
+        "{} triangles, weld tolerance {weld:e} ({} merged): load+weld+validate {:.0} ms, pose {:.0} ms, hydrostatics {:.0} ms, total {:.0} ms, \
          peak memory {:.0} MiB (V = {:.4e} mm3, waterplane {:.4e} mm2)",
         loaded.triangles_read,
+        loaded.welded_vertices,
         t_load.as_secs_f64() * 1e3,
         (t_pose - t_load).as_secs_f64() * 1e3,
         (t_all - t_pose).as_secs_f64() * 1e3,

@@ -87,7 +87,7 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         sheet: usize,
         /// Trace with M4 at this power (% of $30, at most 10) instead of with the laser off.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         power: Option<f64>,
     },
     /// List serial ports.
@@ -117,10 +117,10 @@ struct PoseArgs {
     #[arg(long, default_value = "mm")]
     units: String,
     /// Uniform scale factor applied after unit conversion.
-    #[arg(long, conflicts_with = "height")]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "height")]
     scale: Option<f64>,
     /// Scale the posed model to this height (mm).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     height: Option<f64>,
     /// Model-frame direction that must point up, X,Y,Z (e.g. 0,1,0 for a Y-up model).
     #[arg(long, conflicts_with = "rotate", allow_hyphen_values = true)]
@@ -129,14 +129,29 @@ struct PoseArgs {
     #[arg(long, allow_hyphen_values = true)]
     rotate: Option<String>,
     /// Waterline above the lowest point: millimetres (35 or 35mm) or a percentage of the posed height (40%).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     waterline: Option<String>,
     /// Fluid density (g/cm3); fresh water is 1.0, sea water 1.025.
-    #[arg(long, default_value_t = 1.0, conflicts_with = "fluid")]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        default_value_t = 1.0,
+        conflicts_with = "fluid"
+    )]
     fluid_density: f64,
     /// Fluid profile by name (water, seawater, or one of your own) instead of --fluid-density.
     #[arg(long)]
     fluid: Option<String>,
+    /// Merge vertices closer than this fraction of the bounding-box diagonal (0: identical
+    /// positions only).
+    #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::mesh::DEFAULT_WELD_TOLERANCE)]
+    weld_tolerance: f64,
+    /// Refuse a mesh whose shells intersect each other, instead of unioning them.
+    #[arg(long)]
+    no_union: bool,
+    /// Largest mesh file read: bytes, or with a K, M or G suffix (powers of 1024), e.g. 4G.
+    #[arg(long, default_value = "2G", value_parser = buoyant::mesh::parse_file_size)]
+    max_file_size: u64,
 }
 
 impl PoseArgs {
@@ -163,7 +178,9 @@ impl PoseArgs {
         Ok(buoyant::physics::analyze::AnalyzeOptions {
             load: buoyant::mesh::LoadOptions {
                 units: self.units()?,
-                ..Default::default()
+                weld_tolerance: self.weld_tolerance,
+                union: !self.no_union,
+                max_file_bytes: self.max_file_size,
             },
             pose: self.pose()?,
             waterline: self.waterline()?,
@@ -191,7 +208,7 @@ struct AnalyzeArgs {
     pose: PoseArgs,
     /// Density of the model as a uniform solid (g/cm3): adds mass, centre of gravity, GM and the
     /// equilibrium waterline.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     density: Option<f64>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
@@ -220,7 +237,7 @@ struct LinkArgs {
     #[arg(long)]
     force: bool,
     /// Seconds an answer may be missing while GRBL is idle before giving up.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 10.0)]
     ack_timeout_s: f64,
     /// Simulator options KEY=VALUE (speedup=F, motion-speedup=F, set=N:V, drop-after=BYTES,
     /// delay-ok=LINE:S, lose-ok=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE).
@@ -242,10 +259,10 @@ struct PrintArgs {
     #[arg(long, default_value = "photopolymer")]
     material: String,
     /// Voxel edge (mm).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     voxel: f64,
     /// Minimum wall thickness under the surface (mm).
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.5)]
     wall: f64,
     /// Output folder.
     #[arg(long)]
@@ -266,19 +283,19 @@ struct DesignArgs {
     #[arg(long, default_value = "plywood-3mm")]
     material: String,
     /// Measured sheet thickness overriding the profile's (mm).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     thickness: Option<f64>,
     /// Slice direction X,Y,Z in the posed frame (layers are normal to it).
     #[arg(long, default_value = "0,0,1", allow_hyphen_values = true)]
     slice_dir: String,
     /// Minimum side wall thickness T_wall (mm).
-    #[arg(long, default_value_t = 6.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 6.0)]
     wall: f64,
     /// Minimum overlap between neighbouring layers T_overlap (mm); must not exceed --wall.
-    #[arg(long, default_value_t = 4.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4.0)]
     overlap: f64,
     /// Pixel size of the fill variables (mm).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     pixel: f64,
     /// Dense loading: none (hollowing only), bolts, cast, or auto (the first feasible of those).
     #[arg(long, value_enum, default_value = "none")]
@@ -312,13 +329,13 @@ struct LayoutArgs {
     #[arg(long, default_value = "mst")]
     struts: String,
     /// Width of the struts (mm).
-    #[arg(long, default_value_t = 4.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 4.0)]
     strut_width: f64,
     /// Leave out a strut, as LAYER:A-B (parts lettered A, B, ... within the layer); repeatable.
     #[arg(long)]
     drop_strut: Vec<String>,
     /// Width of the alignment strip (mm).
-    #[arg(long, default_value_t = 8.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 8.0)]
     strip_width: f64,
     /// Side of the strips' registration edge: auto (pack every side with a short and a long free
     /// end once and keep the fewest sheets; slow on big models) or 0-3 (quarter turns
@@ -329,7 +346,7 @@ struct LayoutArgs {
     #[arg(long, allow_hyphen_values = true)]
     strip_free: Option<f64>,
     /// Height of the engraved labels (mm).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
     label_height: f64,
     /// Do not engrave the outline of the next layer as a glue guide.
     #[arg(long)]
@@ -347,28 +364,12 @@ struct LayoutArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Time budget of the nesting search (s).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     time_budget: f64,
 }
 
 impl LayoutArgs {
     fn options(&self) -> anyhow::Result<buoyant::make::MakeOptions> {
-        use buoyant::layout::nest::{NestOrder, RotationMode};
-        let rotation = match self.rotation.as_str() {
-            "quarter" => RotationMode::Quarter,
-            "locked" => RotationMode::Locked,
-            r => match r.strip_prefix("free:").and_then(|x| x.parse::<f64>().ok()) {
-                Some(step) if step > 0.0 && step <= 360.0 => RotationMode::Free { step_deg: step },
-                _ => anyhow::bail!(
-                    "--rotation '{r}': use quarter, locked or free:STEP (e.g. free:15)"
-                ),
-            },
-        };
-        let order = match self.order.as_str() {
-            "sequential" => NestOrder::Sequential,
-            "interleave" => NestOrder::Interleave,
-            o => anyhow::bail!("--order '{o}': use sequential or interleave"),
-        };
         anyhow::ensure!(
             self.time_budget >= 0.0 && self.time_budget.is_finite(),
             "--time-budget {} must be a number of seconds >= 0",
@@ -404,9 +405,9 @@ impl LayoutArgs {
             machine: self.machine.clone(),
             layout: buoyant::layout::LayoutOptions {
                 parts,
-                rotation,
+                rotation: self.rotation.parse()?,
                 part_in_part: !self.no_part_in_part,
-                order,
+                order: self.order.parse()?,
                 seed: self.seed,
                 time_budget: std::time::Duration::from_secs_f64(self.time_budget),
             },
@@ -443,7 +444,7 @@ struct VerifyArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Heel step of the righting-arm curves (deg).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
     gz_step: f64,
     /// Print the report as one JSON object.
     #[arg(long)]

@@ -259,7 +259,7 @@ fn bad_inputs_give_clear_errors() {
     let open = write(d, "open.stl", binary_stl(&open));
     expect_error(
         &["analyze", &open, "--waterline", "1"],
-        &["open.stl", "not closed", "3 boundary edge", "(1.0000"],
+        &["open.stl", "not closed", "3 boundary edge", "(1.0, "],
     );
 
     let mut flip = cube_tris();
@@ -365,4 +365,120 @@ fn bad_inputs_give_clear_errors() {
         &["--fluid-density"],
     );
     expect_error(&["analyze", g, "--density", "3"], &["sinks"]);
+}
+
+#[test]
+fn negative_numbers_get_the_real_reason_not_a_flag_error() {
+    let d = data("cube_unit.stl");
+    let m = d.to_str().unwrap();
+    for (args, needle) in [
+        (
+            vec!["--waterline", "-5"],
+            "--waterline '-5' must be above the lowest point",
+        ),
+        (
+            vec!["--waterline", "-5%"],
+            "--waterline '-5%' must be above",
+        ),
+        (
+            vec!["--waterline", "50%", "--height", "-3"],
+            "--height -3 must be a positive length",
+        ),
+        (
+            vec!["--waterline", "50%", "--density", "-1"],
+            "--density -1 must be a positive density",
+        ),
+        (
+            vec!["--waterline", "50%", "--fluid-density", "-1"],
+            "--fluid-density -1 must be a positive",
+        ),
+        (
+            vec!["--waterline", "50%", "--scale", "-2"],
+            "--scale -2 must be a positive number",
+        ),
+        (
+            vec!["--waterline", "50%", "--weld-tolerance", "-1"],
+            "--weld-tolerance -1 must be",
+        ),
+    ] {
+        let mut a = vec!["analyze", m];
+        a.extend(args);
+        expect_error(&a, &[needle]);
+        assert!(!stderr(&run(&a)).contains("unexpected argument"));
+    }
+}
+
+#[test]
+fn sizes_that_overflow_or_underflow_are_refused() {
+    let d = data("cube_unit.stl");
+    let m = d.to_str().unwrap();
+    expect_error(
+        &[
+            "analyze",
+            m,
+            "--waterline",
+            "50%",
+            "--height",
+            "1e300",
+            "--json",
+        ],
+        &["--height 1e300", "1e300 mm across", "0.001 mm to 1e6 mm"],
+    );
+    expect_error(
+        &[
+            "analyze",
+            m,
+            "--waterline",
+            "50%",
+            "--scale",
+            "1e-300",
+            "--json",
+        ],
+        &["--scale 1e-300", "0.001 mm to 1e6 mm"],
+    );
+    expect_error(
+        &[
+            "analyze",
+            m,
+            "--waterline",
+            "50%",
+            "--units",
+            "m",
+            "--scale",
+            "1e4",
+        ],
+        &["--scale 10000.0", "10000000.0 mm across"],
+    );
+}
+
+#[test]
+fn waterline_far_above_the_top_is_the_fully_submerged_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let cube = common::write_box(dir.path(), "cube.stl", [10.0; 3]);
+    for w in ["10.5", "1e9", "1e12", "1e300"] {
+        let v = json(&run(&["analyze", &cube, "--waterline", w, "--json"]));
+        assert_eq!(v["submerged"], true, "{w}");
+        assert!(
+            (v["displaced_volume_mm3"].as_f64().unwrap() - 1000.0).abs() < 1e-9,
+            "{w}: {v}"
+        );
+        let cb = v["center_of_buoyancy_mm"].as_array().unwrap();
+        for c in cb {
+            assert!((c.as_f64().unwrap() - 5.0).abs() < 1e-9, "{w}: z_B {cb:?}");
+        }
+        assert_eq!(v["waterplane_area_mm2"].as_f64().unwrap(), 0.0);
+    }
+}
+
+#[test]
+fn json_counts_triangles_after_dropping_degenerate_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut tris = cube_tris();
+    tris.push([[0.0; 3], [0.0; 3], [1.0, 0.0, 0.0]]);
+    let f = write(dir.path(), "deg.stl", binary_stl(&tris));
+    let v = json(&run(&["analyze", &f, "--waterline", "0.5", "--json"]));
+    assert_eq!(v["triangles"], 12);
+    assert_eq!(v["triangles_read"], 13);
+    assert_eq!(v["degenerate_dropped"], 1);
+    assert_eq!(v["welded_vertices"], 0);
 }

@@ -96,6 +96,32 @@ impl Default for LoadOptions {
     }
 }
 
+/// A file size for `--max-file-size`: bytes, or with a K, M or G suffix (powers of 1024).
+pub fn parse_file_size(s: &str) -> Result<u64> {
+    let t = s.trim();
+    let bad = || {
+        Error::Invalid(format!(
+            "--max-file-size '{s}': give a positive size in bytes or with a K, M or G suffix, e.g. 4G"
+        ))
+    };
+    let (num, mult) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => {
+            let m = match c.to_ascii_uppercase() {
+                'K' => 1u64 << 10,
+                'M' => 1 << 20,
+                'G' => 1 << 30,
+                _ => return Err(bad()),
+            };
+            (&t[..i], m)
+        }
+        _ => (t, 1),
+    };
+    match num.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v * (mult as f64) < u64::MAX as f64 => Ok((v * mult as f64) as u64),
+        _ => Err(bad()),
+    }
+}
+
 /// How [`Mesh::build`] turns positions and triangles into a mesh.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BuildOptions {
@@ -386,6 +412,7 @@ fn match_edges(
     let mut neighbors = vec![[u32::MAX; 3]; faces.len()];
     let (mut boundary, mut nonmanifold, mut misoriented) = (0usize, 0usize, 0usize);
     let (mut ex_boundary, mut ex_nonmanifold, mut ex_misoriented) = (None, None, None);
+    let mut open_vertices: Vec<u32> = Vec::new();
     let dir = |x: u32| {
         let t = faces[(x / 4) as usize];
         let k = (x % 4) as usize;
@@ -405,6 +432,7 @@ fn match_edges(
                 1 => {
                     boundary += 1;
                     ex_boundary.get_or_insert(key);
+                    open_vertices.extend([lo as u32, bucket[i].0]);
                 }
                 2 => {
                     let (p, q) = (bucket[i].1, bucket[i + 1].1);
@@ -429,9 +457,12 @@ fn match_edges(
     };
     if boundary > 0 || nonmanifold > 0 {
         let example = ex_boundary.or(ex_nonmanifold).map(at).unwrap_or_default();
+        let gap = ex_boundary
+            .map(|key| gap_hint(vertices, &open_vertices, key))
+            .unwrap_or_default();
         return Err(format!(
             "mesh is not closed: {boundary} boundary edge(s) (used by one triangle) and {nonmanifold} \
-             non-manifold edge(s) (used by more than two), e.g. the edge {example}. buoyant needs a \
+             non-manifold edge(s) (used by more than two), e.g. the edge {example}{gap}. buoyant needs a \
              watertight solid: close the holes (e.g. Blender's 3D-Print toolbox or MeshLab) and export again"
         ));
     }
@@ -560,8 +591,43 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
     })
 }
 
+/// How far the open edge `key` (two vertex indices) is from the nearest other open vertex, and
+/// the weld tolerance that would close a crack that small.
+fn gap_hint(vertices: &[[f64; 3]], open: &[u32], key: u64) -> String {
+    let (a, b) = ((key >> 32) as u32, (key & 0xffff_ffff) as u32);
+    let dist = |p: [f64; 3], q: [f64; 3]| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>().sqrt();
+    let nearest = open
+        .iter()
+        .filter(|&&v| v != a && v != b)
+        .map(|&v| {
+            let q = vertices[v as usize];
+            (
+                dist(vertices[a as usize], q).min(dist(vertices[b as usize], q)),
+                v,
+            )
+        })
+        .min_by(|x, y| x.0.total_cmp(&y.0));
+    let Some((d, v)) = nearest else {
+        return String::new();
+    };
+    let (lo, hi) = bounds_of(vertices);
+    let diagonal = dist(lo, hi);
+    let mut s = format!(
+        "; the nearest other open vertex is {d:.3e} mm away, at {}",
+        fmt_point(vertices[v as usize])
+    );
+    if diagonal > 0.0 && d < 1e-3 * diagonal {
+        s += &format!(
+            " (a crack: --weld-tolerance {:.0e} would close it)",
+            (2.0 * d / diagonal).max(1e-12)
+        );
+    }
+    s
+}
+
+/// A point with every digit needed to tell it from its neighbours (the shortest exact form).
 fn fmt_point(p: [f64; 3]) -> String {
-    format!("({:.4}, {:.4}, {:.4})", p[0], p[1], p[2])
+    format!("({:?}, {:?}, {:?})", p[0], p[1], p[2])
 }
 
 pub(crate) fn bounds_of(v: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
@@ -635,6 +701,16 @@ mod tests {
             [3, 7, 5], // x = 1
         ];
         (v, f)
+    }
+
+    #[test]
+    fn file_sizes_parse_with_binary_suffixes() {
+        assert_eq!(parse_file_size("2G").unwrap(), DEFAULT_MAX_FILE_BYTES);
+        assert_eq!(parse_file_size("1.5k").unwrap(), 1536);
+        assert_eq!(parse_file_size(" 100 ").unwrap(), 100);
+        for bad in ["", "0", "-1M", "3X", "G", "1e30G"] {
+            assert!(parse_file_size(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

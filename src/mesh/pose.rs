@@ -101,6 +101,10 @@ pub fn pose(mesh: &Mesh, spec: &PoseSpec) -> Result<PosedMesh> {
         }
         scale = h / raw_height;
     }
+    check_size(
+        spec,
+        (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max) * scale,
+    )?;
     let posed = mesh.map_vertices(|p| {
         let q = apply(rot, p);
         [q[0] * scale, q[1] * scale, (q[2] - lo[2]) * scale]
@@ -111,6 +115,28 @@ pub fn pose(mesh: &Mesh, spec: &PoseSpec) -> Result<PosedMesh> {
         scale,
         height_mm: raw_height * scale,
     })
+}
+
+/// Smallest posed model size handled (mm): below it areas and fourth moments underflow into noise.
+pub const MIN_SIZE_MM: f64 = 1e-3;
+
+/// Largest posed model size handled (mm), 1 km: beyond it the moments lose every useful digit.
+pub const MAX_SIZE_MM: f64 = 1e6;
+
+/// Refuse a posed model whose largest extent (mm) is outside what the physics handles.
+fn check_size(spec: &PoseSpec, extent_mm: f64) -> Result<()> {
+    if (MIN_SIZE_MM..=MAX_SIZE_MM).contains(&extent_mm) {
+        return Ok(());
+    }
+    let cause = match (spec.height_mm, spec.scale) {
+        (Some(h), _) => format!("--height {h:?}"),
+        (None, Some(s)) => format!("--scale {s:?}"),
+        (None, None) => "the file's size in --units".to_string(),
+    };
+    Err(Error::Invalid(format!(
+        "{cause} makes the posed model {extent_mm:?} mm across; buoyant handles models from \
+         {MIN_SIZE_MM} mm to {MAX_SIZE_MM:e} mm (1 km): give --height in mm, --scale or --units for a size in that range"
+    )))
 }
 
 /// A waterline as the user gives it: a height above the lowest point, or a fraction of the

@@ -30,10 +30,17 @@ pub struct AnalyzeOptions {
 pub struct AnalyzeReport {
     /// The mesh file.
     pub mesh: String,
-    /// Triangles in the file.
+    /// Triangles of the mesh analyzed: after degenerate ones are dropped (and after a union of
+    /// intersecting shells, which re-triangulates them).
     pub triangles: usize,
+    /// Triangles in the file.
+    pub triangles_read: usize,
+    /// Triangles dropped because two corners were the same vertex (in the file or after welding).
+    pub degenerate_dropped: usize,
     /// Vertices after welding.
     pub vertices: usize,
+    /// Vertices merged into a neighbour closer than the weld tolerance.
+    pub welded_vertices: usize,
     /// Closed shells.
     pub shells: usize,
     /// What the reader fixed or noticed.
@@ -194,8 +201,11 @@ impl AnalyzeReport {
         let displaced_mass_g = v * opts.fluid_density_g_cm3 / 1000.0;
         AnalyzeReport {
             mesh: path.display().to_string(),
-            triangles: loaded.triangles_read,
+            triangles: m.faces().len(),
+            triangles_read: loaded.triangles_read,
+            degenerate_dropped: loaded.degenerate_dropped,
             vertices: m.vertices().len(),
+            welded_vertices: loaded.welded_vertices,
             shells: m.shell_count(),
             warnings: loaded.warnings,
             posed_height_mm: posed.height_mm(),

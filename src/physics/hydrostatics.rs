@@ -199,8 +199,12 @@ struct Classes {
 pub fn hydrostatics(mesh: &Mesh, waterline_mm: f64) -> Hydrostatics {
     let h = waterline_mm;
     let (lo, hi) = bounds_of(mesh.vertices());
+    // A waterline far above the model would cancel every digit of the moments about the plane:
+    // integrate at the top (just over it, as vertices on the plane count as above) instead.
+    let top = hi[2] + 1e-9 * (hi[2] - lo[2]).max(1.0);
+    let h_cut = h.min(top);
     // Reference point on the water plane: caps contribute nothing to volume integrals about it.
-    let o = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), h];
+    let o = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), h_cut];
     let cut = Cut::new(mesh, o);
     let clip = cut.clip_faces();
     let loops = if clip.any_mixed {
@@ -220,7 +224,7 @@ pub fn hydrostatics(mesh: &Mesh, waterline_mm: f64) -> Hydrostatics {
             o[2] + disp.m[2] / v,
         ]
     } else {
-        [o[0], o[1], h]
+        [o[0], o[1], h_cut]
     };
     let submerged = lo[2] < h && hi[2] < h;
     let bm = if v > 0.0 {

@@ -91,6 +91,39 @@ impl RotationMode {
     }
 }
 
+impl std::str::FromStr for RotationMode {
+    type Err = Error;
+    /// `quarter`, `locked` or `free:STEP` (degrees), as `--rotation` takes them.
+    fn from_str(r: &str) -> Result<Self> {
+        match r {
+            "quarter" => Ok(RotationMode::Quarter),
+            "locked" => Ok(RotationMode::Locked),
+            _ => match r.strip_prefix("free:").and_then(|x| x.parse::<f64>().ok()) {
+                Some(step) if step > 0.0 && step <= 360.0 => {
+                    Ok(RotationMode::Free { step_deg: step })
+                }
+                _ => Err(Error::Invalid(format!(
+                    "--rotation '{r}': use quarter, locked or free:STEP (e.g. free:15)"
+                ))),
+            },
+        }
+    }
+}
+
+impl std::str::FromStr for NestOrder {
+    type Err = Error;
+    /// `sequential` or `interleave`, as `--order` takes them.
+    fn from_str(o: &str) -> Result<Self> {
+        match o {
+            "sequential" => Ok(NestOrder::Sequential),
+            "interleave" => Ok(NestOrder::Interleave),
+            _ => Err(Error::Invalid(format!(
+                "--order '{o}': use sequential or interleave"
+            ))),
+        }
+    }
+}
+
 /// In which order parts are spread over sheets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

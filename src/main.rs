@@ -680,6 +680,9 @@ fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
     };
     let mut t = Timings::start();
     let report = buoyant::print::print(&a.pose.mesh, &opts, &mut t)?;
+    for w in &report.mesh_warnings {
+        eprintln!("warning: {w}");
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -707,6 +710,9 @@ fn design(a: DesignArgs) -> anyhow::Result<ExitCode> {
     };
     let mut t = Timings::start();
     let d = buoyant::design::design(&a.pose.mesh, &opts, &mut t)?;
+    for w in &d.mesh_warnings {
+        eprintln!("warning: {w}");
+    }
     let summary = d.summary();
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

@@ -138,6 +138,9 @@ pub struct DesignFile {
     pub name: String,
     /// Mesh file as given.
     pub mesh: String,
+    /// What reading the mesh fixed or noticed (welds, unions, dropped faces).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub mesh_warnings: Vec<String>,
     /// Material profile name.
     pub material: String,
     /// Material density (g/cm3).
@@ -241,6 +244,7 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
         version: DESIGN_VERSION,
         name: model_name(path),
         mesh: path.display().to_string(),
+        mesh_warnings: loaded.warnings.clone(),
         material: sheet.name.clone(),
         density_g_cm3: rho,
         density_std_g_cm3: sheet.density_std_g_cm3,

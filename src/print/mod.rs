@@ -51,6 +51,9 @@ pub struct PrintOptions {
 pub struct PrintReport {
     /// The mesh file.
     pub mesh: String,
+    /// What reading the mesh fixed or noticed (welds, unions, dropped faces).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mesh_warnings: Vec<String>,
     /// Printing material.
     pub material: String,
     /// Its density (g/cm3).
@@ -124,6 +127,7 @@ pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<
     out_mesh.write_stl(&out_stl)?;
     let report = PrintReport {
         mesh: path.display().to_string(),
+        mesh_warnings: loaded.warnings.clone(),
         material: material.name.clone(),
         density_g_cm3: rho,
         fluid_density_g_cm3: m.fluid_density_g_cm3,

@@ -228,20 +228,27 @@ impl Mesh {
             0.5 * (lo[1] + hi[1]),
             0.5 * (lo[2] + hi[2]),
         ];
-        let (v, m) = self
+        // Fixed chunks summed in order: the same digits whatever the thread count (a rayon
+        // reduce splits where work stealing happens to, which changes the last digit run to run).
+        let partial: Vec<(f64, [f64; 3])> = self
             .faces
-            .par_iter()
-            .map(|f| {
-                let t = [
-                    sub(self.vertices[f[0] as usize], o),
-                    sub(self.vertices[f[1] as usize], o),
-                    sub(self.vertices[f[2] as usize], o),
-                ];
-                let v = det3(t[0], t[1], t[2]) / 6.0;
-                let s = add(add(t[0], t[1]), t[2]);
-                (v, [v * s[0] / 4.0, v * s[1] / 4.0, v * s[2] / 4.0])
+            .par_chunks(8192)
+            .map(|chunk| {
+                chunk.iter().fold((0.0, [0.0; 3]), |acc, f| {
+                    let t = [
+                        sub(self.vertices[f[0] as usize], o),
+                        sub(self.vertices[f[1] as usize], o),
+                        sub(self.vertices[f[2] as usize], o),
+                    ];
+                    let v = det3(t[0], t[1], t[2]) / 6.0;
+                    let s = add(add(t[0], t[1]), t[2]);
+                    (acc.0 + v, add(acc.1, [v * s[0] / 4.0, v * s[1] / 4.0, v * s[2] / 4.0]))
+                })
             })
-            .reduce(|| (0.0, [0.0; 3]), |a, b| (a.0 + b.0, add(a.1, b.1)));
+            .collect();
+        let (v, m) = partial
+            .iter()
+            .fold((0.0, [0.0; 3]), |a, b| (a.0 + b.0, add(a.1, b.1)));
         if v == 0.0 {
             return (0.0, o);
         }

@@ -13,7 +13,9 @@
 pub mod pose;
 mod read;
 pub mod shapes;
+mod intersect;
 mod shells;
+mod union;
 mod weld;
 
 use std::path::Path;

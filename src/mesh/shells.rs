@@ -100,7 +100,7 @@ pub(super) fn resolve(
         .collect();
     warnings.push(format!(
         "intersecting shells replaced by their union: {}{}; material volume {before:.3} mm3 \
-         read as separate shells, {after:.3} mm3 as the union (--no-union refuses such a mesh)",
+         if read as nested shells, {after:.3} mm3 as the union (--no-union refuses such a mesh)",
         listed.join("; "),
         if turned > 0 {
             format!("; {turned} inside-out part(s) turned outward first")

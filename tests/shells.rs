@@ -68,7 +68,10 @@ fn cylinder(c: [f64; 2], r: f64, z0: f64, z1: f64, n: usize) -> Soup {
             vertices.push([c[0] + r * a.cos(), c[1] + r * a.sin(), z]);
         }
     }
-    let (b, t) = (|k: usize| (2 + k % n) as u32, |k: usize| (2 + n + k % n) as u32);
+    let (b, t) = (
+        |k: usize| (2 + k % n) as u32,
+        |k: usize| (2 + n + k % n) as u32,
+    );
     let mut faces = Vec::new();
     for k in 0..n {
         faces.push([0, b(k + 1), b(k)]);
@@ -88,14 +91,29 @@ fn overlapping_cubes_float_as_their_union() {
     let dir = tempfile::tempdir().unwrap();
     let f = write_soup(dir.path(), "cubes.stl", &two_cubes());
     let (v, e) = analyze(&f, "7.5");
-    assert!((num(&v, "displaced_volume_mm3") - 937.5).abs() < 1e-9, "{v}");
+    assert!(
+        (num(&v, "displaced_volume_mm3") - 937.5).abs() < 1e-9,
+        "{v}"
+    );
     assert!((num(&v, "waterplane_area_mm2") - 175.0).abs() < 1e-9, "{v}");
-    assert!((num(&v, "material_volume_mm3") - 1875.0).abs() < 1e-9, "{v}");
-    for needle in ["union", "shell 1 (12 triangles", "shell 2 (12 triangles", "0.000 mm3 if read as nested", "1875.000 mm3 as the union"] {
+    assert!(
+        (num(&v, "material_volume_mm3") - 1875.0).abs() < 1e-9,
+        "{v}"
+    );
+    for needle in [
+        "union",
+        "shell 1 (12 triangles",
+        "shell 2 (12 triangles",
+        "0.000 mm3 if read as nested",
+        "1875.000 mm3 as the union",
+    ] {
         assert!(e.contains(needle), "stderr lacks {needle:?}:\n{e}");
     }
     let (v, _) = analyze(&f, "20");
-    assert!((num(&v, "displaced_volume_mm3") - 1875.0).abs() < 1e-9, "{v}");
+    assert!(
+        (num(&v, "displaced_volume_mm3") - 1875.0).abs() < 1e-9,
+        "{v}"
+    );
 }
 
 #[test]
@@ -124,7 +142,10 @@ fn sphere_and_cylinder_union_matches_the_closed_form() {
     let (m, w) = build(&sphere.join(cyl));
     let v = m.volume_and_centroid().0;
     println!("union {v:.4} mm3, closed form {exact:.4}, tessellation error <= {tessellation:.4}");
-    assert!(v < exact && exact - v <= tessellation, "{v} vs {exact} (+-{tessellation})");
+    assert!(
+        v < exact && exact - v <= tessellation,
+        "{v} vs {exact} (+-{tessellation})"
+    );
     assert_eq!(m.shell_count(), 1);
     assert!(w.iter().any(|w| w.contains("union")), "{w:?}");
 }
@@ -141,7 +162,10 @@ fn a_head_whose_probe_lies_in_the_body_stays_solid() {
     let cap = PI * h * h * (3.0 * r - h) / 3.0;
     let exact = 4000.0 + 4.0 / 3.0 * PI * r.powi(3) - cap;
     // Read as a void (as before), the head would take its volume away instead.
-    assert!((v - exact).abs() < 0.01 * (exact - 4000.0), "{v} vs {exact}");
+    assert!(
+        (v - exact).abs() < 0.01 * (exact - 4000.0),
+        "{v} vs {exact}"
+    );
     assert!(v > 4000.0 + 0.5 * v_head);
     let msg = w.join("\n");
     assert!(msg.contains("union") && msg.contains("shell 2"), "{msg}");
@@ -159,10 +183,16 @@ fn a_void_crossing_a_solid_part_is_cut_from_its_body_only() {
     };
     // The bar crosses the body's wall and the void: (body - void) + bar.
     let (v, w) = volume(body().join(void()).join(bar(12.0, 40.0)));
-    assert!((v - (12000.0 - 1000.0 + 448.0 - 240.0)).abs() < 1e-9, "{v}\n{w}");
+    assert!(
+        (v - (12000.0 - 1000.0 + 448.0 - 240.0)).abs() < 1e-9,
+        "{v}\n{w}"
+    );
     // The bar only touches the void: the void stays a separate shell.
     let (v, w) = volume(body().join(void()).join(bar(15.0, 40.0)));
-    assert!((v - (12000.0 - 1000.0 + 400.0 - 240.0)).abs() < 1e-9, "{v}\n{w}");
+    assert!(
+        (v - (12000.0 - 1000.0 + 400.0 - 240.0)).abs() < 1e-9,
+        "{v}\n{w}"
+    );
     // Bar and void both inside the body: only the void minus the bar stays empty.
     let (v, w) = volume(body().join(void()).join(bar(12.0, 25.0)));
     assert!((v - (12000.0 - 1000.0 + 48.0)).abs() < 1e-9, "{v}\n{w}");
@@ -175,7 +205,14 @@ fn no_union_refuses_naming_two_shells_and_a_point() {
     let e = Mesh::build(s.vertices, s.faces, Path::new("parts.stl"), &loaded(false))
         .unwrap_err()
         .to_string();
-    for needle in ["parts.stl", "shell 1", "shell 2", "intersect", "e.g. at (", "--no-union"] {
+    for needle in [
+        "parts.stl",
+        "shell 1",
+        "shell 2",
+        "intersect",
+        "e.g. at (",
+        "--no-union",
+    ] {
         assert!(e.contains(needle), "{e} lacks {needle:?}");
     }
 }
@@ -188,7 +225,10 @@ fn cli_no_union_refuses_intersecting_shells() {
     let o = run(&["analyze", &f, "--waterline", "7.5", "--json", "--no-union"]);
     assert_eq!(o.status.code(), Some(1), "{}", err(&o));
     let e = err(&o);
-    assert!(e.contains("shell 1") && e.contains("shell 2") && e.contains("e.g. at ("), "{e}");
+    assert!(
+        e.contains("shell 1") && e.contains("shell 2") && e.contains("e.g. at ("),
+        "{e}"
+    );
 }
 
 #[test]
@@ -219,7 +259,10 @@ fn cubes_touching_face_to_face_float_as_two_shells() {
     let s = cuboid([0.0; 3], [10.0; 3]).join(cuboid([10.0, 5.0, 0.0], [20.0, 15.0, 10.0]));
     let f = write_soup(dir.path(), "pair.stl", &s);
     let (v, e) = analyze(&f, "5");
-    assert!((num(&v, "displaced_volume_mm3") - 1000.0).abs() < 1e-9, "{v}");
+    assert!(
+        (num(&v, "displaced_volume_mm3") - 1000.0).abs() < 1e-9,
+        "{v}"
+    );
     assert!((num(&v, "waterplane_area_mm2") - 200.0).abs() < 1e-9, "{v}");
     assert!(!e.contains("union"), "{e}");
 }

@@ -157,14 +157,8 @@ pub(super) fn crossing(p: &Tri, q: &Tri) -> Option<[f64; 3]> {
     // The middle of the overlap, in floating point (only for messages).
     let ends = [a[0].point(), a[1].point(), b[0].point(), b[1].point()];
     let dir = super::cross(
-        super::cross(
-            super::sub(q.p[1], q.p[0]),
-            super::sub(q.p[2], q.p[0]),
-        ),
-        super::cross(
-            super::sub(p.p[1], p.p[0]),
-            super::sub(p.p[2], p.p[0]),
-        ),
+        super::cross(super::sub(q.p[1], q.p[0]), super::sub(q.p[2], q.p[0])),
+        super::cross(super::sub(p.p[1], p.p[0]), super::sub(p.p[2], p.p[0])),
     );
     let along = |x: [f64; 3]| x[0] * dir[0] + x[1] * dir[1] + x[2] * dir[2];
     let first = |u: [f64; 3], v: [f64; 3]| if along(u) <= along(v) { u } else { v };
@@ -421,9 +415,7 @@ mod tests {
     #[test]
     fn overlapping_cubes_cross_even_through_diagonals() {
         // Every crossing segment of these cubes starts and ends on face diagonals.
-        let c = crossings_of(
-            cuboid([0.0; 3], [10.0; 3]).join(cuboid([5.0; 3], [15.0; 3])),
-        );
+        let c = crossings_of(cuboid([0.0; 3], [10.0; 3]).join(cuboid([5.0; 3], [15.0; 3])));
         assert_eq!(c.len(), 1, "{c:?}");
         assert_eq!((c[0].a, c[0].b), (0, 1));
         assert!(c[0].at.iter().all(|&x| (5.0..=10.0).contains(&x)), "{c:?}");
@@ -439,7 +431,10 @@ mod tests {
         assert!(crossings_of(a().join(cuboid([2.0; 3], [8.0; 3]).inverted())).is_empty());
         assert!(crossings_of(a().join(cuboid([0.0, 2.0, 2.0], [8.0; 3]).inverted())).is_empty());
         // Poking out of the outer shell is a crossing.
-        assert_eq!(crossings_of(a().join(cuboid([2.0; 3], [12.0, 8.0, 8.0]).inverted())).len(), 1);
+        assert_eq!(
+            crossings_of(a().join(cuboid([2.0; 3], [12.0, 8.0, 8.0]).inverted())).len(),
+            1
+        );
     }
 
     #[test]
@@ -459,7 +454,10 @@ mod tests {
             f.push([k, (k + 1) % 4, 4]);
             f.push([(k + 1) % 4, k, 5]);
         }
-        let octa = Soup { vertices: v, faces: f };
+        let octa = Soup {
+            vertices: v,
+            faces: f,
+        };
         let boxed = cuboid([-3.0, -2.5, -5.0], [3.0, 3.5, 0.0]);
         let c = crossings_of(boxed.join(octa));
         assert_eq!(c.len(), 1, "{c:?}");
@@ -478,7 +476,9 @@ mod tests {
         for _ in 0..20000 {
             let p = [corner(), corner(), corner()];
             let q = [corner(), corner(), corner()];
-            let Some(expected) = reference(&p, &q) else { continue };
+            let Some(expected) = reference(&p, &q) else {
+                continue;
+            };
             checked += 1;
             crossed += expected as usize;
             assert_eq!(crossing(&t(p), &t(q)).is_some(), expected, "{p:?} {q:?}");
@@ -508,7 +508,10 @@ mod tests {
                 let (a, b) = (k, (k + 1) % 3);
                 if (d[a] > 0.0) != (d[b] > 0.0) {
                     let s = d[a] / (d[a] - d[b]);
-                    ends.push(dot(dir, [0, 1, 2].map(|i| t[a][i] + s * (t[b][i] - t[a][i]))));
+                    ends.push(dot(
+                        dir,
+                        [0, 1, 2].map(|i| t[a][i] + s * (t[b][i] - t[a][i])),
+                    ));
                 }
             }
             Some((ends.len() == 2).then(|| [ends[0].min(ends[1]), ends[0].max(ends[1])]))

@@ -10,10 +10,10 @@
 //! Owns: reading, welding, validation and orientation of shells, the pose, and the primitive
 //! shapes ([`shapes`]) tests and benchmarks build from.
 
+mod intersect;
 pub mod pose;
 mod read;
 pub mod shapes;
-mod intersect;
 mod shells;
 mod union;
 mod weld;

@@ -232,7 +232,11 @@ fn roles(mesh: &Mesh, st: &ShellStats, group: &[u32]) -> (Vec<Part>, bool, usize
 
 /// The mesh with the shells marked in `members` replaced by the boolean results, vertices
 /// renumbered in order of first use, edges matched again.
-fn rebuild(mesh: &Mesh, members: &[bool], soups: Vec<union::Soup>) -> std::result::Result<Mesh, String> {
+fn rebuild(
+    mesh: &Mesh,
+    members: &[bool],
+    soups: Vec<union::Soup>,
+) -> std::result::Result<Mesh, String> {
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     let mut index = vec![u32::MAX; mesh.vertices.len()];

@@ -7,7 +7,7 @@
 //! sequential, so the result is the same bytes on every run and thread count.
 
 use manifold_rust::manifold::Manifold;
-use manifold_rust::types::{Error as Status, MeshGL64, OpType, WindingRule};
+use manifold_rust::types::{BooleanEngine, Error as Status, MeshGL64, OpType, WindingRule};
 
 use super::Mesh;
 
@@ -77,10 +77,12 @@ pub(super) fn solid_of(
     if all_outward {
         let solids: Vec<Manifold> = parts
             .iter()
-            .map(|p| Manifold::from_mesh_gl64(&mesh_gl(mesh, &faces_of[p.shell as usize], p.reverse)))
+            .map(|p| {
+                Manifold::from_mesh_gl64(&mesh_gl(mesh, &faces_of[p.shell as usize], p.reverse))
+            })
             .collect();
         if solids.iter().all(|m| m.status() == Status::NoError) {
-            let u = Manifold::batch_boolean(&solids, OpType::Add);
+            let u = balanced_union(solids);
             if u.status() == Status::NoError {
                 return Ok(soup_of(&u));
             }
@@ -99,7 +101,10 @@ pub(super) fn solid_of(
     }
     let soup = Manifold::from_mesh_gl64_robust(&all);
     if soup.status() != Status::NoError {
-        return Err(format!("the mesh boolean could not read the shells ({:?})", soup.status()));
+        return Err(format!(
+            "the mesh boolean could not read the shells ({:?})",
+            soup.status()
+        ));
     }
     let solid = if parts.len() == 1 {
         soup
@@ -110,4 +115,22 @@ pub(super) fn solid_of(
         return Err(format!("the mesh boolean failed ({:?})", solid.status()));
     }
     Ok(soup_of(&solid))
+}
+
+/// The union of all `parts`, taken in pairs of neighbours level by level (a balanced tree): the
+/// operands of each union stay about the same size, so many parts cost O(n log n), not O(n^2)
+/// as when each part is added to one growing result. The order is fixed, so is the result.
+fn balanced_union(mut parts: Vec<Manifold>) -> Manifold {
+    while parts.len() > 1 {
+        let mut next = Vec::with_capacity(parts.len().div_ceil(2));
+        let mut it = parts.into_iter();
+        while let Some(a) = it.next() {
+            next.push(match it.next() {
+                Some(b) => a.boolean_with_engine(&b, OpType::Add, BooleanEngine::Exact),
+                None => a,
+            });
+        }
+        parts = next;
+    }
+    parts.pop().unwrap_or_else(Manifold::empty)
 }

@@ -197,6 +197,10 @@ fn a_void_crossing_a_solid_part_is_cut_from_its_body_only() {
     let (v, w) = volume(body().join(void()).join(bar(12.0, 25.0)));
     assert!((v - (12000.0 - 1000.0 + 48.0)).abs() < 1e-9, "{v}\n{w}");
     assert!(w.contains("union"), "{w}");
+    // A void half out of its body (facing inward) cuts a notch.
+    let notch = cuboid([20.0, 5.0, 5.0], [40.0, 15.0, 15.0]).inverted();
+    let (v, w) = volume(body().join(notch));
+    assert!((v - (12000.0 - 1000.0)).abs() < 1e-9, "{v}\n{w}");
 }
 
 #[test]
@@ -265,4 +269,14 @@ fn cubes_touching_face_to_face_float_as_two_shells() {
     );
     assert!((num(&v, "waterplane_area_mm2") - 200.0).abs() < 1e-9, "{v}");
     assert!(!e.contains("union"), "{e}");
+}
+
+#[test]
+fn an_inside_out_part_crossing_another_is_turned_and_unioned() {
+    // Facing inward but inside no other shell: an inside-out solid part, not a void.
+    let s = cuboid([0.0; 3], [10.0; 3]).join(cuboid([5.0; 3], [15.0; 3]).inverted());
+    let (m, w) = build(&s);
+    assert!((m.volume_and_centroid().0 - 1875.0).abs() < 1e-9);
+    let msg = w.join("\n");
+    assert!(msg.contains("1 inside-out part(s) turned outward"), "{msg}");
 }

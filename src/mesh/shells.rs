@@ -4,8 +4,8 @@
 //! Shells that cross each other (see [`super::intersect`] for what counts: touching does not) are
 //! parts of one solid, not nested shells. Within a group of crossing shells each one's role comes
 //! from its orientation: a shell facing outward is a solid part; one facing inward is a void cut
-//! out of the part it lies in if its probe point is inside another shell, and otherwise an
-//! inside-out solid (turned). The group is replaced by the boundary of the region where the
+//! out of the part it lies in if it lies mostly inside other shells (at least half of up to 64
+//! sampled corners), and otherwise an inside-out solid (turned). The group is replaced by the boundary of the region where the
 //! parts' winding numbers add up to at least 1 ([`super::union`]): parts unioned, voids cut out of
 //! their parts. A group lying inside the material of other shells (an odd number of them around
 //! it) stands for void, so it is evaluated reversed: overlapping voids merge, a solid part inside
@@ -151,15 +151,36 @@ impl ShellStats {
 
     /// Whether shell `s`'s probe point lies inside shell `t` (non-zero winding).
     fn probe_inside(&self, mesh: &Mesh, s: usize, t: usize) -> bool {
-        let Some(p) = self.probe[s] else {
-            return false;
-        };
+        match self.probe[s] {
+            Some(p) if t != s => self.point_inside(mesh, p, t),
+            _ => false,
+        }
+    }
+
+    /// Whether the point `p` (mm) lies inside shell `t` (non-zero winding).
+    fn point_inside(&self, mesh: &Mesh, p: [f64; 3], t: usize) -> bool {
         let b = &self.bbox[t];
-        if t == s || !(0..3).all(|k| b.0[k] <= p[k] && p[k] <= b.1[k]) {
+        if !(0..3).all(|k| b.0[k] <= p[k] && p[k] <= b.1[k]) {
             return false;
         }
         let tris = self.faces_of[t].iter().map(|&f| mesh.triangle(f as usize));
         vertical_winding(tris, p, true) != 0
+    }
+
+    /// Whether shell `s` lies mostly inside other shells: at least half of up to 64 of its
+    /// corners, spread evenly over its faces, are inside another shell. (One probe point is not
+    /// enough for a shell that crosses another: it may sit on either side.)
+    fn mostly_inside_others(&self, mesh: &Mesh, s: usize) -> bool {
+        let faces = &self.faces_of[s];
+        let samples = faces.len().min(64);
+        let inside = (0..samples)
+            .filter(|i| {
+                let f = faces[i * faces.len() / samples] as usize;
+                let p = mesh.vertices[mesh.faces[f][0] as usize];
+                (0..mesh.shells).any(|t| t != s && self.point_inside(mesh, p, t))
+            })
+            .count();
+        2 * inside >= samples
     }
 
     /// How a message names shell `s`: its number (from 1, in face order), size and centre.
@@ -214,7 +235,7 @@ fn roles(mesh: &Mesh, st: &ShellStats, group: &[u32]) -> (Vec<Part>, bool, usize
         .map(|&s| {
             let s_us = s as usize;
             let inward = st.volume[s_us] < 0.0;
-            let void = inward && (0..n).any(|t| st.probe_inside(mesh, s_us, t));
+            let void = inward && st.mostly_inside_others(mesh, s_us);
             if inward && !void {
                 turned += 1;
             }

@@ -126,7 +126,11 @@ pub(super) fn triangulate_caps(
                     label[gi] = l;
                     stack.push(g.fix());
                 } else if label[gi] != l {
-                    return Err("up- and down-facing caps meet without a boundary".into());
+                    let c = g.center();
+                    return Err(format!(
+                        "up- and down-facing caps meet without a boundary near ({}, {}) mm",
+                        c.x, c.y
+                    ));
                 }
             }
         }

@@ -118,9 +118,14 @@ fn glue_edges(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<Vec<usize>> {
     for key in keys {
         let list = &edges[key];
         let open = || {
+            let (a, b) = (vertices[key.0 as usize], vertices[key.1 as usize]);
             Error::Invalid(format!(
-                "the layer stack is not closed at edge {}-{}",
-                key.0, key.1
+                "the layer stack is not closed at edge {}-{} ({:?}-{:?} mm, {} faces)",
+                key.0,
+                key.1,
+                a,
+                b,
+                list.len()
             ))
         };
         if list.len() == 2 {

@@ -49,10 +49,58 @@ pub(super) fn sections(
                 planes.mid(i)
             ))
         })?;
+        // Points within a fraction of a grid step of their neighbours' chord carry no shape that
+        // snapping keeps, but land on different grid points in every layer: on a vertical wall
+        // they would make consecutive outlines differ by slivers thinner than the caps resolve.
+        let eps = 0.25 * grid.resolution_mm();
+        let loops: Vec<Vec<[f64; 2]>> = loops.iter().map(|r| drop_collinear(r, eps)).collect();
         let refs: Vec<&[[f64; 2]]> = loops.iter().map(Vec::as_slice).collect();
         layers.push(geom2d::normalize(grid, &refs, Fill::NonZero));
     }
     Ok(layers)
+}
+
+/// Distance (mm) from `p` to the segment a-b when `p` projects strictly inside it, else infinity.
+fn off_chord(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let w = [p[0] - a[0], p[1] - a[1]];
+    let l2 = d[0] * d[0] + d[1] * d[1];
+    let t = w[0] * d[0] + w[1] * d[1];
+    if !(l2 > 0.0 && t > 0.0 && t < l2) {
+        return f64::INFINITY;
+    }
+    (w[0] * d[1] - w[1] * d[0]).abs() / l2.sqrt()
+}
+
+/// The ring without the points lying within `eps_mm` of the chord between the points kept on
+/// either side (every dropped point stays within `eps_mm` of the simplified ring). It starts at
+/// the point farthest off its neighbours' chord, so the result does not depend on where the
+/// ring was entered: the vertices of a vertical wall's edges are kept in every layer, and the
+/// points interpolated on its faces' diagonals are dropped.
+fn drop_collinear(ring: &[[f64; 2]], eps_mm: f64) -> Vec<[f64; 2]> {
+    let n = ring.len();
+    if n < 4 {
+        return ring.to_vec();
+    }
+    let dev = |k: usize| off_chord(ring[k], ring[(k + n - 1) % n], ring[(k + 1) % n]);
+    let start = (0..n)
+        .max_by(|&a, &b| dev(a).total_cmp(&dev(b)).then(b.cmp(&a)))
+        .unwrap_or(0);
+    let mut out = vec![ring[start]];
+    let mut dropped: Vec<[f64; 2]> = Vec::new();
+    for j in 1..n {
+        let p = ring[(start + j) % n];
+        let next = ring[(start + j + 1) % n];
+        let a = out[out.len() - 1];
+        let fits = |q: [f64; 2]| off_chord(q, a, next) <= eps_mm;
+        if fits(p) && dropped.iter().all(|&q| fits(q)) {
+            dropped.push(p);
+        } else {
+            out.push(p);
+            dropped.clear();
+        }
+    }
+    out
 }
 
 /// Buckets the cross-section pieces of every face by layer.
@@ -166,4 +214,80 @@ fn chain(segs: &[Seg]) -> std::result::Result<Vec<Vec<[f64; 2]>>, (u32, u32)> {
         }
     }
     Ok(loops)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::slice::slice;
+    use crate::mesh::shapes::{Terrace, circle_ring, rect_ring, terraced};
+
+    #[test]
+    fn drop_collinear_keeps_corners_and_drops_points_on_chords() {
+        // A square with points a hair off its sides (as interpolated on a wall's diagonal), in
+        // every rotation of the ring: the result is the four corners.
+        let ring = [
+            [0.0, 0.0],
+            [3.7, 1e-14],
+            [10.0, 0.0],
+            [10.0 - 1e-15, 6.1],
+            [10.0, 10.0],
+            [0.0, 10.0],
+            [1e-14, 2.9],
+        ];
+        for r in 0..ring.len() {
+            let mut rot = ring.to_vec();
+            rot.rotate_left(r);
+            let mut out = drop_collinear(&rot, 1e-9);
+            out.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+            assert_eq!(
+                out,
+                [[0.0, 0.0], [0.0, 10.0], [10.0, 0.0], [10.0, 10.0]],
+                "rotation {r}"
+            );
+        }
+        // A real bump (1 um) is kept; a run of near-collinear points may not drift.
+        assert_eq!(
+            drop_collinear(&[[0.0, 0.0], [5.0, 1e-3], [10.0, 0.0], [5.0, 5.0]], 1e-9).len(),
+            4
+        );
+        let run: Vec<[f64; 2]> = (0..=10)
+            .map(|k| [k as f64, if k % 2 == 1 { 0.6e-9 } else { 0.0 }])
+            .chain([[5.0, 5.0]])
+            .collect();
+        let out = drop_collinear(&run, 1e-9);
+        for p in &run {
+            let d = (0..out.len())
+                .map(|j| {
+                    crate::util::geom2d::point_segment_distance(
+                        *p,
+                        out[j],
+                        out[(j + 1) % out.len()],
+                    )
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(d <= 1e-9, "{p:?} is {d} mm off the simplified ring");
+        }
+    }
+
+    #[test]
+    fn vertical_walls_give_bit_identical_outlines_in_every_layer() {
+        // Issue 13: holes tessellated as one quad per side (long triangles) made every layer's
+        // outline differ from its neighbour's by slivers along the walls.
+        let plate = Terrace::new(rect_ring(0.0, 0.0, 114.3, 76.2), 28.575)
+            .with(Terrace::new(circle_ring([20.0, 20.0], 3.175, 28, 0.0), 0.0))
+            .with(Terrace::new(circle_ring([70.0, 40.0], 9.525, 48, 7.5), 0.0));
+        let soup = terraced(&plate).unwrap();
+        let v: Vec<[f64; 3]> = soup
+            .vertices
+            .iter()
+            .map(|p| p.map(|c| c as f32 as f64))
+            .collect();
+        for t in [3.1, 3.2, 3.175] {
+            let s = slice(&v, &soup.faces, [0.0, 0.0, 1.0], t).unwrap();
+            for i in 1..s.len() - 1 {
+                assert_eq!(s.layer(i), s.layer(0), "t {t}: layer {i}");
+            }
+        }
+    }
 }

@@ -163,11 +163,17 @@ fn design_of_coincident_wall_plates_gives_a_design_or_a_physics_reason() {
     let plates = [
         ("cad_plate.stl", cad_plate().expect("cad plate"), "5.5mm"),
         ("stepped_plate.stl", stepped_plate(), "4.5mm"),
+        (
+            "random_plate_73.stl",
+            random_plate(&mut rand_pcg::Pcg64::seed_from_u64(73)),
+            "15%",
+        ),
     ];
     for (name, soup, waterline) in plates {
         let path = dir.path().join(name);
         soup.into_mesh().unwrap().write_stl(&path).unwrap();
-        for t in ["3.00", "3.10", "3.15", "3.20", "3.30"] {
+        // 3.00, 3.04 and 3.09 failed on plate 73 before the fix; 3.10 and 3.20 are the issue's.
+        for t in ["3.00", "3.04", "3.09", "3.10", "3.20", "3.30"] {
             let out = dir.path().join(format!("{name}-{t}"));
             let o = common::run(
                 dir.path(),

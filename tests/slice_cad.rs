@@ -106,6 +106,9 @@ fn check(v: &[[f64; 3]], f: &[[u32; 3]], t: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// One sweep case: a name, the vertices (mm) and the faces.
+type Case<'a> = (String, Vec<[f64; 3]>, &'a [[u32; 3]]);
+
 #[test]
 fn coincident_walls_slice_and_close_at_every_thickness_from_3_00_to_3_30() {
     let (a, b) = (cad_plate().expect("cad plate"), stepped_plate());
@@ -117,7 +120,7 @@ fn coincident_walls_slice_and_close_at_every_thickness_from_3_00_to_3_30() {
         .iter()
         .map(|p| p.map(|c| c + 1e-12 * rng.random_range(-1.0..1.0)))
         .collect();
-    let mut cases: Vec<(String, Vec<[f64; 3]>, &[[u32; 3]])> = vec![
+    let mut cases: Vec<Case> = vec![
         ("cad_plate".into(), a.vertices.clone(), &a.faces),
         ("cad_plate f32".into(), as_f32(&a.vertices), &a.faces),
         ("cad_plate +-1e-12".into(), jitter, &a.faces),

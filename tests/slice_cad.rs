@@ -120,7 +120,14 @@ fn coincident_walls_slice_and_close_at_every_thickness_from_3_00_to_3_30() {
         .iter()
         .map(|p| p.map(|c| c + 1e-12 * rng.random_range(-1.0..1.0)))
         .collect();
+    // Noise of about one snapping grid step (2.4e-7 mm here): walls no longer exactly vertical.
+    let noise: Vec<[f64; 3]> = a
+        .vertices
+        .iter()
+        .map(|p| p.map(|c| c + 1e-7 * rng.random_range(-1.0..1.0)))
+        .collect();
     let mut cases: Vec<Case> = vec![
+        ("cad_plate +-1e-7".into(), noise, &a.faces),
         ("cad_plate".into(), a.vertices.clone(), &a.faces),
         ("cad_plate f32".into(), as_f32(&a.vertices), &a.faces),
         ("cad_plate +-1e-12".into(), jitter, &a.faces),

@@ -51,6 +51,39 @@ impl PlanePoints {
     }
 }
 
+/// The closed chain without repeated points and without there-and-back spikes (`p, q, p`), which
+/// splitting a sliver's edges at its own vertices leaves; such a spike would label both sides of
+/// its edge as inside the cap.
+fn without_spikes(chain: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    let mut out: Vec<[f64; 2]> = Vec::with_capacity(chain.len());
+    for p in chain {
+        if out.last() == Some(&p) {
+            continue;
+        }
+        if out.len() >= 2 && out[out.len() - 2] == p {
+            out.pop();
+            continue;
+        }
+        out.push(p);
+    }
+    // The same across the closing point, until nothing changes.
+    loop {
+        let n = out.len();
+        if n >= 2 && out[0] == out[n - 1] {
+            out.pop();
+        } else if n >= 3 && out[n - 2] == out[0] {
+            out.pop();
+            out.pop();
+        } else if n >= 3 && out[1] == out[n - 1] {
+            out.remove(0);
+            out.pop();
+        } else {
+            break;
+        }
+    }
+    out
+}
+
 /// Cap triangles (layer frame, mm), each with whether it faces +n.
 pub(super) type CapTriangles = Vec<([[f64; 2]; 3], bool)>;
 
@@ -73,6 +106,12 @@ pub(super) fn triangulate_caps(
             for j in 0..ring.len() {
                 let piece = points.split(ring[j], ring[(j + 1) % ring.len()]);
                 chain.extend_from_slice(&piece[..piece.len() - 1]);
+            }
+            let chain = without_spikes(chain);
+            if chain.len() < 3 {
+                // A sliver thinner than the split tolerance: the walls on both sides were split
+                // at the same points, so they meet without it.
+                continue;
             }
             let mut handles = Vec::with_capacity(chain.len());
             for p in &chain {
@@ -147,4 +186,21 @@ pub(super) fn triangulate_caps(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spikes_and_repeats_are_removed_across_the_closing_point() {
+        let (a, b, c, d) = ([0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]);
+        let e = [2.0, 0.0];
+        assert_eq!(without_spikes(vec![a, b, e, b, c, d]), vec![a, b, c, d]);
+        assert_eq!(without_spikes(vec![a, b, b, c, d, a]), vec![a, b, c, d]);
+        assert_eq!(without_spikes(vec![e, b, c, d, a, b]), vec![b, c, d, a]);
+        assert_eq!(without_spikes(vec![b, c, d, a, b, e]), vec![b, c, d, a]);
+        // A sliver collapsed by splitting at its own vertices leaves nothing.
+        assert!(without_spikes(vec![a, c, b, c]).len() < 3);
+    }
 }

@@ -8,6 +8,7 @@ use std::time::Instant;
 use buoyant::design::pixels::{FillGrid, cut_layers};
 use buoyant::design::regions::Regions;
 use buoyant::design::slice::slice;
+use buoyant::mesh::shapes::cad_plate;
 
 const TARGET_VOLUME_MM3: f64 = 3.7e6;
 const THICKNESS_MM: f64 = 3.175;
@@ -117,6 +118,34 @@ fn main() -> anyhow::Result<()> {
     );
     println!(
         "to_mesh ({mesh_faces} triangles): {:8.2} ms",
+        median_ms(t_mesh)
+    );
+    cad_case()
+}
+
+/// A CAD-like plate (vertical holes and bosses, f32 vertices as in an STL) at 3.1 mm: its walls
+/// make consecutive outlines coincide, the case of issue 13.
+fn cad_case() -> anyhow::Result<()> {
+    let plate = cad_plate()?;
+    let verts: Vec<[f64; 3]> = plate
+        .vertices
+        .iter()
+        .map(|p| p.map(|c| c as f32 as f64))
+        .collect();
+    let (mut t_slice, mut t_mesh, mut faces) = (vec![], vec![], 0);
+    for _ in 0..RUNS {
+        let t0 = Instant::now();
+        let s = slice(&verts, &plate.faces, [0.0, 0.0, 1.0], 3.1)?;
+        let t1 = Instant::now();
+        faces = s.to_mesh()?.1.len();
+        let t2 = Instant::now();
+        t_slice.push((t1 - t0).as_secs_f64() * 1e3);
+        t_mesh.push((t2 - t1).as_secs_f64() * 1e3);
+    }
+    println!(
+        "cad plate ({} triangles, 3.1 mm): slice {:.2} ms, to_mesh ({faces} triangles) {:.2} ms",
+        plate.faces.len(),
+        median_ms(t_slice),
         median_ms(t_mesh)
     );
     Ok(())

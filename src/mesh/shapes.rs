@@ -254,10 +254,9 @@ impl TerraceBuilder {
         }
         let (lo, hi) = (h.min(parent_mm), h.max(parent_mm));
         let n = t.ring.len();
-        for j in 0..n.max(1) {
-            if lo == hi || n < 3 {
-                break;
-            }
+        // A ring level with its surroundings has no wall (the two faces meet along it).
+        let walls = if lo < hi && n >= 3 { n } else { 0 };
+        for j in 0..walls {
             let (a, c) = (t.ring[j], t.ring[(j + 1) % n]);
             let (a0, c0) = (self.vertex(a, lo), self.vertex(c, lo));
             let (a1, c1) = (self.vertex(a, hi), self.vertex(c, hi));

@@ -194,7 +194,7 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
         return Err(Error::Invalid("give --waterline (e.g. 40% or 35mm)".into()));
     };
     let loaded = mesh::load(path, &m.load)?;
-    let posed = pose::pose(&loaded.mesh, &m.pose)?;
+    let posed = pose::pose_file(&loaded.mesh, &m.pose, path)?;
     let h = w.resolve_mm(posed.height_mm());
     timings.lap("load + pose");
     let slices = slice::slice(

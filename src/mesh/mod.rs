@@ -244,7 +244,10 @@ impl Mesh {
                     ];
                     let v = det3(t[0], t[1], t[2]) / 6.0;
                     let s = add(add(t[0], t[1]), t[2]);
-                    (acc.0 + v, add(acc.1, [v * s[0] / 4.0, v * s[1] / 4.0, v * s[2] / 4.0]))
+                    (
+                        acc.0 + v,
+                        add(acc.1, [v * s[0] / 4.0, v * s[1] / 4.0, v * s[2] / 4.0]),
+                    )
                 })
             })
             .collect();

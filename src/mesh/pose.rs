@@ -4,6 +4,7 @@
 //! model rotated into the requested orientation, then translated so its lowest point is at z = 0
 //! (x and y are kept), in millimetres. The waterline is the plane z = h of that frame.
 
+use std::path::Path;
 use std::str::FromStr;
 
 use crate::mesh::{Mesh, bounds_of};
@@ -66,6 +67,20 @@ impl PosedMesh {
 
 /// Rotate, scale and place `mesh` as `spec` asks.
 pub fn pose(mesh: &Mesh, spec: &PoseSpec) -> Result<PosedMesh> {
+    pose_from(mesh, spec, None)
+}
+
+/// [`pose`] for a mesh read from `path`: errors caused by the model's own geometry (flat, or too
+/// big or small as given) name the file.
+pub fn pose_file(mesh: &Mesh, spec: &PoseSpec, path: &Path) -> Result<PosedMesh> {
+    pose_from(mesh, spec, Some(path))
+}
+
+fn pose_from(mesh: &Mesh, spec: &PoseSpec, path: Option<&Path>) -> Result<PosedMesh> {
+    let geometry_error = |m: String| match path {
+        Some(p) => Error::mesh(p, m),
+        None => Error::Invalid(m),
+    };
     let rot = match spec.orientation {
         Orientation::AsIs => IDENTITY,
         Orientation::Up(u) => rotation_to_up(u)?,
@@ -89,7 +104,7 @@ pub fn pose(mesh: &Mesh, spec: &PoseSpec) -> Result<PosedMesh> {
     let (lo, hi) = bounds_of(&rotated);
     let raw_height = hi[2] - lo[2];
     if !(raw_height > 0.0) {
-        return Err(Error::Invalid(
+        return Err(geometry_error(
             "the model is flat in the posed orientation (zero height)".into(),
         ));
     }
@@ -104,7 +119,11 @@ pub fn pose(mesh: &Mesh, spec: &PoseSpec) -> Result<PosedMesh> {
     check_size(
         spec,
         (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max) * scale,
-    )?;
+    )
+    .map_err(|e| match (spec.height_mm, spec.scale) {
+        (None, None) => geometry_error(e.to_string()),
+        _ => e,
+    })?;
     let posed = mesh.map_vertices(|p| {
         let q = apply(rot, p);
         [q[0] * scale, q[1] * scale, (q[2] - lo[2]) * scale]

@@ -118,7 +118,7 @@ pub struct AnalyzeReport {
 pub fn analyze(path: &Path, opts: &AnalyzeOptions, timings: &mut Timings) -> Result<AnalyzeReport> {
     let loaded = mesh::load(path, &opts.load)?;
     timings.lap("load + weld + validate");
-    let posed = pose::pose(&loaded.mesh, &opts.pose)?;
+    let posed = pose::pose_file(&loaded.mesh, &opts.pose, path)?;
     timings.lap("pose");
     check_densities(opts)?;
     let m = posed.mesh();

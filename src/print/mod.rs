@@ -88,7 +88,7 @@ pub fn print(path: &Path, opts: &PrintOptions, timings: &mut Timings) -> Result<
     let rho = material.density_g_cm3;
     let m = &opts.model;
     let loaded = mesh::load(path, &m.load)?;
-    let posed = pose::pose(&loaded.mesh, &m.pose)?;
+    let posed = pose::pose_file(&loaded.mesh, &m.pose, path)?;
     let mesh = posed.mesh();
     timings.lap("load + pose");
     let Some(w) = m.waterline else {

@@ -386,13 +386,7 @@ impl LayoutArgs {
             strip_width_mm: self.strip_width,
             label_height_mm: self.label_height,
             glue_guide: !self.no_glue_guide,
-            strip_side: match self.strip_side.as_str() {
-                "auto" => None,
-                n => match n.parse::<u32>() {
-                    Ok(t) if t < 4 => Some(t),
-                    _ => anyhow::bail!("--strip-side '{n}': use auto or 0, 1, 2, 3"),
-                },
-            },
+            strip_side: buoyant::layout::parts::parse_strip_side(&self.strip_side)?,
             strip_free_mm: match self.strip_free {
                 Some(f) if !(f >= 0.0 && f.is_finite()) => {
                     anyhow::bail!("--strip-free {f} must be a length in mm >= 0")
@@ -449,6 +443,11 @@ struct VerifyArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
+}
+
+/// Print each warning on stderr.
+fn warn(warnings: &[String]) {
+    warnings.iter().for_each(|w| eprintln!("warning: {w}"));
 }
 
 fn main() -> ExitCode {
@@ -588,9 +587,7 @@ fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let mut t = Timings::start();
     let report = buoyant::physics::analyze::analyze(&a.pose.mesh, &opts, &mut t)?;
     if a.json {
-        for w in &report.warnings {
-            eprintln!("warning: {w}");
-        }
+        warn(&report.warnings);
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print!("{}", report.render());
@@ -661,9 +658,7 @@ fn stream_to(link: &LinkArgs, program: &Program, opts: &SendOptions) -> anyhow::
 }
 
 fn print_report(r: stream::SendReport) {
-    for w in &r.warnings {
-        eprintln!("warning: {w}");
-    }
+    warn(&r.warnings);
     println!(
         "done: {} lines, {} bytes in {:.1} s streaming, {:.1} s total ({}, rx buffer {} bytes)",
         r.lines_acked, r.bytes_sent, r.stream_s, r.elapsed_s, r.firmware, r.rx_buffer_bytes
@@ -680,9 +675,7 @@ fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
     };
     let mut t = Timings::start();
     let report = buoyant::print::print(&a.pose.mesh, &opts, &mut t)?;
-    for w in &report.mesh_warnings {
-        eprintln!("warning: {w}");
-    }
+    warn(&report.mesh_warnings);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -710,9 +703,7 @@ fn design(a: DesignArgs) -> anyhow::Result<ExitCode> {
     };
     let mut t = Timings::start();
     let d = buoyant::design::design(&a.pose.mesh, &opts, &mut t)?;
-    for w in &d.mesh_warnings {
-        eprintln!("warning: {w}");
-    }
+    warn(&d.mesh_warnings);
     let summary = d.summary();
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

@@ -384,6 +384,19 @@ fn check(design: &DesignFile, opts: &PartsOptions) -> Result<()> {
     Ok(())
 }
 
+/// `--strip-side`: `auto` (`None`, the layout chooses) or a quarter-turn count 0-3.
+pub fn parse_strip_side(s: &str) -> Result<Option<u32>> {
+    match s {
+        "auto" => Ok(None),
+        n => match n.parse::<u32>() {
+            Ok(t) if t < 4 => Ok(Some(t)),
+            _ => Err(Error::Invalid(format!(
+                "--strip-side '{n}': use auto or 0, 1, 2, 3"
+            ))),
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -198,3 +198,38 @@ fn welding_never_makes_a_valid_mesh_non_manifold() {
     let w = r["warnings"].to_string();
     assert!(w.contains("would make the mesh non-manifold"), "{w}");
 }
+
+#[test]
+fn vertices_no_triangle_uses_do_not_move_the_model_or_the_tolerance() {
+    // A stray vertex 1 km below, as some exporters leave: it must not become the lowest point
+    // (the posed frame's z = 0) nor widen the diagonal the weld tolerance scales with.
+    let (mut v, f) = cube([0.0; 3], |_, p| p);
+    v.push([0.0, 0.0, -1e6]);
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_file(dir.path(), "stray.obj", obj(&v, &f));
+    let r = json(&run(&["analyze", &file, "--waterline", "50%", "--json"]));
+    assert_eq!(r["posed_height_mm"].as_f64().unwrap(), 10.0);
+    assert_eq!(r["vertices"], 8);
+    assert!((r["displaced_volume_mm3"].as_f64().unwrap() - 500.0).abs() < 1e-9);
+    assert!(
+        r["warnings"]
+            .to_string()
+            .contains("1 vertex(es) used by no triangle ignored"),
+        "{r}"
+    );
+}
+
+#[test]
+fn a_tolerance_that_would_erase_the_model_is_refused() {
+    let d = data("cube_unit.stl");
+    let o = run(&[
+        "analyze",
+        d.to_str().unwrap(),
+        "--waterline",
+        "0.5",
+        "--weld-tolerance",
+        "0.5",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(err(&o).contains("from 0 to 0.01"), "{}", err(&o));
+}

@@ -126,6 +126,12 @@ pub fn parse_file_size(s: &str) -> Result<u64> {
     }
 }
 
+/// Most triangles a mesh may have: edge matching numbers directed edges as face * 4 + k in a u32.
+pub const MAX_TRIANGLES: usize = (u32::MAX / 4) as usize;
+
+/// Largest `--weld-tolerance` (fraction of the diagonal): beyond it welding erases real detail.
+pub const MAX_WELD_TOLERANCE: f64 = 1e-2;
+
 /// How [`Mesh::build`] turns positions and triangles into a mesh.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BuildOptions {
@@ -309,6 +315,12 @@ impl Mesh {
                 nv
             )));
         }
+        if faces.len() > MAX_TRIANGLES {
+            return Err(err(format!(
+                "{} triangles, more than the {MAX_TRIANGLES} buoyant can index: decimate the mesh",
+                faces.len()
+            )));
+        }
         let (faces, dropped) = drop_degenerate(faces);
         if dropped > 0 {
             repairs.warnings.push(format!(
@@ -322,6 +334,13 @@ impl Mesh {
         let (vertices, faces, neighbors) =
             weld::weld_and_match(vertices, faces, opts.weld_tolerance_mm, &mut repairs)
                 .map_err(err)?;
+        if faces.is_empty() {
+            return Err(err(format!(
+                "welding vertices closer than {:.3e} mm collapsed every triangle: give a smaller \
+                 --weld-tolerance",
+                opts.weld_tolerance_mm
+            )));
+        }
         let zero_area = faces
             .par_iter()
             .filter(|f| {
@@ -459,6 +478,41 @@ fn covers(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i32 {
     s
 }
 
+/// The vertices some triangle uses, renumbered in order, and how many were left out. Indices out
+/// of range are kept out of range, for [`Mesh::build`] to report.
+fn drop_unused(
+    vertices: Vec<[f64; 3]>,
+    mut faces: Vec<[u32; 3]>,
+) -> (Vec<[f64; 3]>, Vec<[u32; 3]>, usize) {
+    let n = vertices.len();
+    let mut index = vec![u32::MAX; n];
+    for &v in faces.iter().flatten() {
+        if (v as usize) < n {
+            index[v as usize] = 0;
+        }
+    }
+    let mut kept = Vec::with_capacity(n);
+    for (v, p) in vertices.into_iter().enumerate() {
+        if index[v] == 0 {
+            index[v] = kept.len() as u32;
+            kept.push(p);
+        }
+    }
+    let unused = n - kept.len();
+    if unused > 0 {
+        for f in &mut faces {
+            for v in f.iter_mut() {
+                if (*v as usize) < n {
+                    *v = index[*v as usize];
+                } else {
+                    *v = u32::MAX;
+                }
+            }
+        }
+    }
+    (kept, faces, unused)
+}
+
 /// Read a mesh file (STL binary/ASCII or OBJ), convert it to millimetres, weld close vertices,
 /// validate it and union intersecting shells, as `opts` asks.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
@@ -469,11 +523,19 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
         .into_iter()
         .map(|p| [p[0] * k, p[1] * k, p[2] * k])
         .collect();
-    if !(opts.weld_tolerance >= 0.0 && opts.weld_tolerance.is_finite()) {
+    if !(0.0..=MAX_WELD_TOLERANCE).contains(&opts.weld_tolerance) {
         return Err(Error::Invalid(format!(
-            "--weld-tolerance {} must be a fraction of the bounding-box diagonal >= 0 (e.g. 1e-6, or 0 for exact)",
+            "--weld-tolerance {} must be a fraction of the bounding-box diagonal from 0 to \
+             {MAX_WELD_TOLERANCE} (e.g. 1e-6, or 0 for exact)",
             opts.weld_tolerance
         )));
+    }
+    // Vertices no triangle uses (common in exports) must not move the lowest point or widen the
+    // diagonal the weld tolerance scales with.
+    let (vertices, faces, unused) = drop_unused(vertices, raw.faces);
+    let mut notes = raw.notes;
+    if unused > 0 {
+        notes.push(format!("{unused} vertex(es) used by no triangle ignored"));
     }
     let (lo, hi) = bounds_of(&vertices);
     let diagonal = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
@@ -486,8 +548,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
         check_intersections: true,
         union: opts.union,
     };
-    let (mesh, mut repairs) = Mesh::build(vertices, raw.faces, path, &build)?;
-    let mut warnings = raw.notes;
+    let (mesh, mut repairs) = Mesh::build(vertices, faces, path, &build)?;
+    let mut warnings = notes;
     warnings.append(&mut repairs.warnings);
     Ok(LoadedMesh {
         mesh,

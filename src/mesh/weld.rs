@@ -17,7 +17,13 @@ pub(super) fn weld_and_match(
     tol_mm: f64,
     repairs: &mut Repairs,
 ) -> Result<Welded, String> {
-    let (map, merged) = if tol_mm > 0.0 {
+    // Where coordinates dwarf the tolerance, cell keys would saturate into one cell (and f64 could
+    // not tell such points apart anyway): weld nothing there.
+    let far = vertices
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, c| m.max(c.abs()));
+    let (map, merged) = if tol_mm > 0.0 && far / tol_mm < 1e15 {
         cluster(&vertices, tol_mm)
     } else {
         (Vec::new(), 0)

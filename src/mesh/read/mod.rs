@@ -46,6 +46,19 @@ enum Ext {
     Obj,
 }
 
+/// Most triangles a text file may give: as many as a binary STL at the default size limit holds.
+/// A text face line fans into one triangle per two bytes, so the file size alone does not bound
+/// the memory.
+pub(super) const MAX_TEXT_TRIANGLES: usize = (crate::mesh::DEFAULT_MAX_FILE_BYTES / 50) as usize;
+
+/// The message for a text file over [`MAX_TEXT_TRIANGLES`].
+pub(super) fn too_many_triangles() -> String {
+    format!(
+        "more than {MAX_TEXT_TRIANGLES} triangles, the most buoyant reads from a text mesh: \
+         decimate the mesh (e.g. Blender's Decimate modifier) or export it as binary STL"
+    )
+}
+
 /// Read a mesh file (STL binary/ASCII or OBJ, by extension, checked against the content), refusing
 /// anything but a regular file and files over `max_bytes`.
 pub(super) fn read(path: &Path, max_bytes: u64) -> Result<RawMesh> {

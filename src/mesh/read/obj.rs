@@ -178,6 +178,9 @@ impl Obj {
                 c.len()
             ));
         }
+        if self.faces.len() + c.len() - 2 > super::MAX_TEXT_TRIANGLES {
+            return Err(super::too_many_triangles());
+        }
         for k in 1..c.len() - 1 {
             self.faces.push([c[0], c[k], c[k + 1]]);
         }

@@ -254,6 +254,9 @@ impl AsciiStl {
         if c.len() > 3 {
             self.polygons += 1;
         }
+        if self.faces.len() + c.len() - 2 > super::MAX_TEXT_TRIANGLES {
+            return Err(super::too_many_triangles());
+        }
         for i in 1..c.len() - 1 {
             self.faces.push([c[0], c[i], c[i + 1]]);
         }

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
+use buoyant::mesh::shapes::cuboid;
 use buoyant::mesh::{LoadOptions, load};
 use common::{bin, data};
 
@@ -115,24 +116,9 @@ const CUBE_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 0 0 1\nv 1 0 1\nv 
 
 /// The corners of a box with the given x, y, z ranges, and its outward triangles.
 fn box_mesh(x: [f64; 2], y: [f64; 2], z: [f64; 2]) -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
-    let v = (0..8)
-        .map(|i| [x[i & 1], y[(i >> 1) & 1], z[(i >> 2) & 1]])
-        .collect();
-    let f = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    (v, f)
+    let s = cuboid([x[0], y[0], z[0]], [x[1], y[1], z[1]]);
+    let f = s.faces.iter().map(|t| t.map(|c| c as usize)).collect();
+    (s.vertices, f)
 }
 
 fn ascii_stl(name: &str, v: &[[String; 3]], f: &[[usize; 3]]) -> String {

@@ -5,6 +5,7 @@ mod common;
 
 use std::fmt::Write as _;
 
+use buoyant::mesh::shapes::cuboid;
 use buoyant::mesh::{LoadOptions, load};
 use common::{data, err, json, run_here as run, write_file};
 
@@ -113,39 +114,17 @@ fn sphere_with_noisy_poles_welds_and_reproduces_the_reference_row() {
     }
 }
 
-/// A 10 mm cube as 8 corners and 12 outward triangles, with its corners moved by `at`.
-fn cube(o: [f64; 3], at: impl Fn(usize, [f64; 3]) -> [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let v = (0..8)
-        .map(|i| {
-            let p = [
-                o[0] + 10.0 * (i & 1) as f64,
-                o[1] + 10.0 * ((i >> 1) & 1) as f64,
-                o[2] + 10.0 * ((i >> 2) & 1) as f64,
-            ];
-            at(i, p)
-        })
-        .collect();
-    let f = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    (v, f)
+/// A 10 mm cube with its lowest corner at `o`: 8 corners and 12 outward triangles (the bottom
+/// face first).
+fn cube(o: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let s = cuboid(o, [o[0] + 10.0, o[1] + 10.0, o[2] + 10.0]);
+    (s.vertices, s.faces)
 }
 
 #[test]
 fn cad_crack_of_a_few_ulps_is_welded_in_a_binary_stl() {
     // The bottom face's triangles use z = -2.7e-16 where the walls use 0: a CAD export's crack.
-    let (v, f) = cube([0.0; 3], |_, p| p);
+    let (v, f) = cube([0.0; 3]);
     let mut tris: Vec<[[f32; 3]; 3]> = Vec::new();
     for (k, t) in f.iter().enumerate() {
         tris.push(t.map(|c| {
@@ -184,8 +163,8 @@ fn cad_crack_of_a_few_ulps_is_welded_in_a_binary_stl() {
 fn welding_never_makes_a_valid_mesh_non_manifold() {
     // Two cubes stacked with a 1e-5 mm gap, under the tolerance (1e-6 of a 24 mm diagonal): welding
     // would zip the top of one to the bottom of the other into edges of four faces.
-    let (mut v, mut f) = cube([0.0; 3], |_, p| p);
-    let (v2, f2) = cube([0.0, 0.0, 10.0 + 1e-5], |_, p| p);
+    let (mut v, mut f) = cube([0.0; 3]);
+    let (v2, f2) = cube([0.0, 0.0, 10.0 + 1e-5]);
     let off = v.len() as u32;
     v.extend(v2);
     f.extend(f2.iter().map(|t| t.map(|c| c + off)));
@@ -203,7 +182,7 @@ fn welding_never_makes_a_valid_mesh_non_manifold() {
 fn vertices_no_triangle_uses_do_not_move_the_model_or_the_tolerance() {
     // A stray vertex 1 km below, as some exporters leave: it must not become the lowest point
     // (the posed frame's z = 0) nor widen the diagonal the weld tolerance scales with.
-    let (mut v, f) = cube([0.0; 3], |_, p| p);
+    let (mut v, f) = cube([0.0; 3]);
     v.push([0.0, 0.0, -1e6]);
     let dir = tempfile::tempdir().unwrap();
     let file = write_file(dir.path(), "stray.obj", obj(&v, &f));

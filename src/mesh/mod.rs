@@ -516,13 +516,7 @@ fn drop_unused(
 /// Read a mesh file (STL binary/ASCII or OBJ), convert it to millimetres, weld close vertices,
 /// validate it and union intersecting shells, as `opts` asks.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
-    let raw = read::read(path, opts.max_file_bytes)?;
-    let k = opts.units.mm_per_unit();
-    let vertices: Vec<[f64; 3]> = raw
-        .positions
-        .into_iter()
-        .map(|p| [p[0] * k, p[1] * k, p[2] * k])
-        .collect();
+    // Flags first: a bad tolerance must not wait for a 2 GB file to be read.
     if !(0.0..=MAX_WELD_TOLERANCE).contains(&opts.weld_tolerance) {
         return Err(Error::Invalid(format!(
             "--weld-tolerance {} must be a fraction of the bounding-box diagonal from 0 to \
@@ -530,6 +524,13 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
             opts.weld_tolerance
         )));
     }
+    let raw = read::read(path, opts.max_file_bytes)?;
+    let k = opts.units.mm_per_unit();
+    let vertices: Vec<[f64; 3]> = raw
+        .positions
+        .into_iter()
+        .map(|p| [p[0] * k, p[1] * k, p[2] * k])
+        .collect();
     // Vertices no triangle uses (common in exports) must not move the lowest point or widen the
     // diagonal the weld tolerance scales with.
     let (vertices, faces, unused) = drop_unused(vertices, raw.faces);

@@ -121,6 +121,7 @@ struct ShellStats {
 }
 
 impl ShellStats {
+    /// Volumes of every shell; face lists, boxes and probe points too when there are several.
     fn of(mesh: &Mesh) -> ShellStats {
         let n = mesh.shells;
         let mut st = ShellStats {
@@ -131,11 +132,16 @@ impl ShellStats {
         };
         let (lo, hi) = mesh.bounds();
         let o = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+        // One shell (the common, large case) needs only its volume: no face lists or probes.
+        let many = n > 1;
         for f in 0..mesh.faces.len() {
             let s = mesh.shell_of_face[f] as usize;
             let t = mesh.triangle(f);
-            st.faces_of[s].push(f as u32);
             st.volume[s] += det3(sub(t[0], o), sub(t[1], o), sub(t[2], o)) / 6.0;
+            if !many {
+                continue;
+            }
+            st.faces_of[s].push(f as u32);
             for p in t {
                 for k in 0..3 {
                     st.bbox[s].0[k] = st.bbox[s].0[k].min(p[k]);

@@ -29,6 +29,8 @@ const RANKS: &[(&str, u32)] = &[
     ("machine", 8),
     ("verify", 9),
     ("make", 9),
+    // The binary's flags, used by main.rs only; the library never sees them.
+    ("cli", 10),
 ];
 
 /// Every library source file as (module path like `design::slice`, file path).

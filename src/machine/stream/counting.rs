@@ -39,7 +39,8 @@ impl<'p> Run<'p> {
             inflight: VecDeque::new(),
             inflight_bytes: 0,
             acked: 0,
-            acked_history: VecDeque::new(),
+            settings: info.settings.clone(),
+            error_index: None,
             last_ack_at: now,
             last_status: None,
             last_poll: now - opts.status_interval,
@@ -171,10 +172,6 @@ impl Run<'_> {
         self.acked += 1;
         self.last_ack_at = Instant::now();
         let number = self.lines[i].number;
-        self.acked_history.push_back(number);
-        if self.acked_history.len() > 64 {
-            self.acked_history.pop_front();
-        }
         self.bar.inc(1);
         if let Reply::Error(code) = reply {
             let e = LineError {
@@ -189,6 +186,7 @@ impl Run<'_> {
                 }
                 self.errors.push(e);
             } else {
+                self.error_index = Some(i);
                 return Err(Stop::Error(e));
             }
         }

@@ -251,6 +251,76 @@ impl Link<'_> {
     }
 }
 
+impl Link<'_> {
+    /// Make GRBL's status reports carry the planner and receive-buffer counts (`Bf:`, bit 1 of
+    /// `$10`) that tell where to resume after a stop; returns the owner's `$10` to restore, and
+    /// says what it did in `warnings`.
+    pub(super) fn request_buffer_counts(
+        &mut self,
+        info: &BoardInfo,
+        opts: &SendOptions,
+        warnings: &mut Vec<String>,
+    ) -> Option<f64> {
+        let old = *info.settings.get(&10)?;
+        let mask = old as u32;
+        if mask & 2 != 0 {
+            return None;
+        }
+        let new = mask | 2;
+        match self.write_setting(10, f64::from(new), opts) {
+            Ok(()) => {
+                warnings.push(format!(
+                    "GRBL's status reports had no planner counts ($10={}); buoyant set $10={new} \
+                     for this run, to know exactly where to resume after a stop, and puts $10={} \
+                     back at the end",
+                    fmt(old),
+                    fmt(old)
+                ));
+                Some(old)
+            }
+            Err(m) => {
+                warnings.push(format!(
+                    "{m}; after a stop the resume line will step back over a full planner"
+                ));
+                None
+            }
+        }
+    }
+
+    /// Put setting `n` back to `v`; the error says how to do it by hand.
+    pub(super) fn restore_setting(
+        &mut self,
+        n: u16,
+        v: f64,
+        opts: &SendOptions,
+    ) -> std::result::Result<(), String> {
+        self.write_setting(n, v, opts)
+            .map_err(|m| format!("{m}; send `${n}={}` in a GRBL terminal", fmt(v)))
+    }
+
+    /// Send `$n=v` and wait for its answer.
+    fn write_setting(
+        &mut self,
+        n: u16,
+        v: f64,
+        opts: &SendOptions,
+    ) -> std::result::Result<(), String> {
+        let line = format!("${n}={}\n", fmt(v));
+        let failed = |why: String| format!("could not set ${n}={}: {why}", fmt(v));
+        self.send(line.as_bytes())
+            .map_err(|_| failed("the link is gone".into()))?;
+        let replies = self
+            .wait_for(opts.connect_timeout, "a setting write", |r| {
+                matches!(r, Reply::Ok | Reply::Error(_))
+            })
+            .map_err(|_| failed("GRBL did not answer".into()))?;
+        match replies.last() {
+            Some(Reply::Error(c)) => Err(failed(format!("error:{c} ({})", error_meaning(*c)))),
+            _ => Ok(()),
+        }
+    }
+}
+
 impl BoardInfo {
     /// The settings checks: laser mode and $30 must match the profile.
     pub(super) fn check_settings(&self, machine: &Machine, force: bool) -> Result<Vec<String>> {

@@ -14,6 +14,7 @@ mod modal;
 mod program;
 mod progress;
 mod recovery;
+mod resume;
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
@@ -565,7 +566,10 @@ struct Run<'p> {
     inflight: VecDeque<(usize, usize)>,
     inflight_bytes: usize,
     acked: usize,
-    acked_history: VecDeque<usize>,
+    /// The board's `$$` (steps per mm decide which lines made planner blocks).
+    settings: BTreeMap<u16, f64>,
+    /// The line GRBL rejected, which stopped the run: it never ran, so resuming starts no later.
+    error_index: Option<usize>,
     last_ack_at: Instant,
     last_status: Option<(Instant, Status)>,
     last_poll: Instant,
@@ -601,8 +605,38 @@ pub fn send(
         warnings,
         ..Default::default()
     };
+    let restore = link.request_buffer_counts(&info, opts, &mut report.warnings);
+    let result = check_and_cut(&mut link, &program, &info, opts, &mut report);
+    // The status mask goes back to what the owner had, whatever happened (unless the link is gone).
+    match (result, restore) {
+        (Ok(()), Some(v)) => {
+            if let Err(m) = link.restore_setting(10, v, opts) {
+                report.warnings.push(m);
+            }
+            Ok(report)
+        }
+        (Ok(()), None) => Ok(report),
+        (Err(Error::Stream(msg)), Some(v)) => {
+            Err(Error::Stream(match link.restore_setting(10, v, opts) {
+                Ok(()) => msg,
+                Err(m) => format!("{msg}.\n{m}"),
+            }))
+        }
+        (Err(e), _) => Err(e),
+    }
+}
+
+/// The optional check-mode pass, then the cutting run, then the laser-off tail; `report` gets
+/// the run's counts.
+fn check_and_cut(
+    link: &mut Link,
+    program: &Program,
+    info: &BoardInfo,
+    opts: &SendOptions,
+    report: &mut SendReport,
+) -> Result<()> {
     if opts.check {
-        let errors = match link.check_run(&program, &info, opts) {
+        let errors = match link.check_run(program, info, opts) {
             Ok(e) => e,
             Err(stop) => return Err(link.stop_safely(stop, None, opts)),
         };
@@ -615,14 +649,14 @@ pub fn send(
             )));
         }
     }
-    let mut run = Run::new(&program, &info, opts, false);
-    match run.stream(&mut link) {
+    let mut run = Run::new(program, info, opts, false);
+    match run.stream(link) {
         Ok(()) => {
             // A clean finish must still leave the laser off.
-            if let Some(warning) = link.laser_off_at_end(&program, &info, opts)? {
+            if let Some(warning) = link.laser_off_at_end(program, info, opts)? {
                 report.warnings.push(warning);
             }
-            run.fill_report(&mut report);
+            run.fill_report(report);
             if !report.errors.is_empty() {
                 let list: Vec<String> = report.errors.iter().map(|e| format!("  {e}")).collect();
                 return Err(Error::Stream(format!(
@@ -631,12 +665,9 @@ pub fn send(
                     list.join("\n")
                 )));
             }
-            Ok(report)
+            Ok(())
         }
-        Err(stop) => {
-            let resume = run.resume_line();
-            Err(link.stop_safely(stop, Some((&run, resume)), opts))
-        }
+        Err(stop) => Err(link.stop_safely(stop, Some(&run), opts)),
     }
 }
 

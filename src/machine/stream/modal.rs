@@ -14,6 +14,8 @@ pub(super) fn fmt(v: f64) -> String {
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct ModalTracker {
     pub(super) rapid: bool,
+    /// G2/G3 active (GRBL cuts an arc line into many planner blocks).
+    pub(super) arc: bool,
     pub(super) absolute: bool,
     pub(super) inches: bool,
     pub(super) feed: f64,
@@ -28,6 +30,7 @@ impl Default for ModalTracker {
     fn default() -> Self {
         ModalTracker {
             rapid: true,
+            arc: false,
             absolute: true,
             inches: false,
             feed: 0.0,
@@ -72,8 +75,9 @@ impl ModalTracker {
         let (mut x, mut y) = (None, None);
         for &(c, v) in &words {
             match (c, (v * 10.0).round() as i64) {
-                ('G', 0) => self.rapid = true,
-                ('G', 10) => self.rapid = false,
+                ('G', 0) => (self.rapid, self.arc) = (true, false),
+                ('G', 10) => (self.rapid, self.arc) = (false, false),
+                ('G', 20) | ('G', 30) => (self.rapid, self.arc) = (false, true),
                 ('G', 200) => self.inches = true,
                 ('G', 210) => self.inches = false,
                 ('G', 900) => self.absolute = true,

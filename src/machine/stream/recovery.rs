@@ -5,6 +5,7 @@
 use std::time::{Duration, Instant};
 
 use crate::machine::stream::modal::ModalTracker;
+use crate::machine::stream::resume::{Queued, resume_point, sure_blocks};
 use crate::machine::stream::{
     BoardInfo, Link, MachineState, Program, ProgramLine, Reply, Run, SendOptions, Status, Stop,
     alarm_meaning, parse_reply,
@@ -47,21 +48,23 @@ impl Link<'_> {
         )))
     }
 
-    /// Feed hold, wait for the hold to complete, soft reset (laser off); build the error to return.
+    /// Feed hold, wait for the hold to complete, soft reset (laser off); build the error to return,
+    /// with the line to resume from when a cutting `run` was stopped.
     pub(super) fn stop_safely(
         &mut self,
         stop: Stop,
-        run: Option<(&Run, Option<usize>)>,
+        run: Option<&Run>,
         opts: &SendOptions,
     ) -> Error {
-        if let Some((r, _)) = &run {
+        if let Some(r) = &run {
             r.bar.abandon();
         }
-        let hold = !matches!(stop, Stop::Alarm(..) | Stop::Lost(_));
+        let hold = !matches!(stop, Stop::Alarm(..) | Stop::Lost(_) | Stop::Reset);
         let mut reset_ok = false;
+        let mut held = Held::default();
         if self.lost.is_none() {
             if hold && self.send(b"!").is_ok() {
-                self.wait_hold_complete();
+                held = self.wait_hold_complete();
             }
             if self.send(&[0x18]).is_ok() {
                 reset_ok = self
@@ -73,16 +76,18 @@ impl Link<'_> {
         }
         let safety = self.safety_note(reset_ok, hold);
         let mut msg = format!("{}; {safety}", stop.reason());
-        if let Some((r, resume)) = run {
-            msg += &resume_hint(r, resume);
+        if let Some(r) = run {
+            msg += &r.resume_hint(&held);
         }
         Error::Stream(msg)
     }
 
-    /// Poll status (20 Hz, at most 10 s) until the feed hold has completed or GRBL stopped anyway.
-    fn wait_hold_complete(&mut self) {
+    /// Poll status (20 Hz, at most 10 s) until the feed hold has completed or GRBL stopped anyway;
+    /// returns that status and how many line answers came before it.
+    fn wait_hold_complete(&mut self) -> Held {
         let deadline = Instant::now() + Duration::from_secs(10);
         let mut last_poll = Instant::now() - Duration::from_secs(1);
+        let mut out = Held::default();
         while Instant::now() < deadline {
             if last_poll.elapsed() >= Duration::from_millis(50) {
                 if self.send(b"?").is_err() {
@@ -91,17 +96,19 @@ impl Link<'_> {
                 last_poll = Instant::now();
             }
             match self.line(Duration::from_millis(50)) {
-                Ok(Some(l)) => {
-                    if let Some(Reply::Status(s)) = parse_reply(&l)
-                        && held(&s)
-                    {
+                Ok(Some(l)) => match parse_reply(&l) {
+                    Some(Reply::Status(s)) if held(&s) => {
+                        out.status = Some(s);
                         break;
                     }
-                }
+                    Some(Reply::Ok | Reply::Error(_)) => out.answers += 1,
+                    _ => {}
+                },
                 Ok(None) => {}
                 Err(_) => break,
             }
         }
+        out
     }
 
     /// What the user must know about the laser after the stop.
@@ -130,22 +137,6 @@ fn held(s: &Status) -> bool {
             | MachineState::Check
             | MachineState::Door(0)
     )
-}
-
-/// The last acknowledged line of `r` and, if known, the `--from-line` to resume from.
-fn resume_hint(r: &Run, resume: Option<usize>) -> String {
-    let mut msg = String::new();
-    match r.last_acked_line() {
-        Some((n, t)) => msg += &format!(".\nlast acknowledged line: {n} ({t})"),
-        None => msg += ".\nno line was acknowledged",
-    }
-    if let Some(n) = resume {
-        msg += &format!(
-            ".\nto resume, fix the cause and run the same command with --from-line {n} \
-             (lines GRBL had queued but not run are sent again)"
-        );
-    }
-    msg
 }
 
 impl Stop {
@@ -178,48 +169,75 @@ impl Stop {
 }
 
 impl Run<'_> {
-    /// The first file line that may not have run: acknowledged lines still in the planner are
-    /// flushed by the reset, so step back over as many as the last status said were queued.
-    pub(super) fn resume_line(&self) -> Option<usize> {
-        let queued = match &self.last_status {
-            Some((
-                _,
-                Status {
-                    buffer: Some((free, _)),
-                    ..
-                },
-            )) => self.planner_blocks.saturating_sub(*free) as usize,
-            _ => self.planner_blocks as usize,
-        };
-        let hist: Vec<usize> = self
-            .acked_history
-            .iter()
-            .copied()
-            .filter(|&n| n > 0)
-            .collect();
-        if hist.is_empty() {
-            return self.lines.iter().map(|l| l.number).find(|&n| n > 0);
-        }
-        let k = hist.len().saturating_sub(queued + 1);
-        let back = hist[k];
-        // Resume at the line after the last one known done (or at the oldest maybe-flushed one).
-        if queued == 0 {
-            self.lines
-                .iter()
-                .map(|l| l.number)
-                .find(|&n| n > back)
-                .or(Some(back))
-        } else {
-            Some(back)
+    /// How many lines were answered once `held` is counted: answers come in the order lines
+    /// were sent, so they are a prefix of the lines.
+    fn answered(&self, held: &Held) -> usize {
+        self.inflight
+            .get(held.answers)
+            .map_or(self.next, |&(i, _)| i)
+    }
+
+    /// The planner blocks GRBL still held, from a status taken with motion stopped by our hold.
+    fn queued(&self, held: &Held) -> Queued {
+        match &held.status {
+            Some(Status {
+                state: MachineState::Hold(0) | MachineState::Idle | MachineState::Door(0),
+                buffer: Some((free, _)),
+                ..
+            }) => Queued::Reported(self.planner_blocks.saturating_sub(*free)),
+            _ => Queued::Unknown,
         }
     }
 
-    /// The newest acknowledged file line and its text.
-    fn last_acked_line(&self) -> Option<(usize, &str)> {
-        let n = *self.acked_history.back()?;
-        self.lines
-            .iter()
-            .find(|l| l.number == n)
-            .map(|l| (n, l.text.as_str()))
+    /// The last answered line and the `--from-line` to resume from (see [`resume`]).
+    ///
+    /// [`resume`]: crate::machine::stream::resume
+    fn resume_hint(&self, held: &Held) -> String {
+        let acked = self.answered(held);
+        let mut msg = match acked.checked_sub(1).map(|i| &self.lines[i]) {
+            Some(l) => format!(".\nlast acknowledged line: {} ({})", l.number, l.text),
+            None => ".\nno line was acknowledged".to_string(),
+        };
+        if self.check {
+            return msg;
+        }
+        let blocks = sure_blocks(self.lines, &self.settings);
+        let point = resume_point(
+            self.lines,
+            &blocks,
+            acked,
+            self.queued(held),
+            self.planner_blocks,
+            self.limit,
+        );
+        // A rejected line never ran: never resume after it.
+        let point = match (point, self.error_index) {
+            (Some(p), Some(e)) if e < p.index => {
+                resume_point(self.lines, &blocks, e, Queued::Reported(0), 0, 0)
+            }
+            (None, Some(e)) => resume_point(self.lines, &blocks, e, Queued::Reported(0), 0, 0),
+            (p, _) => p,
+        };
+        match point {
+            Some(p) => {
+                msg += &format!(
+                    ".\nthe first line that may not have run to its end is line {} ({}: {}).\n\
+                     to resume, fix the cause and run the same command with --from-line {} \
+                     (buoyant restores the modal state and moves there with the laser off)",
+                    p.from_line, self.lines[p.index].text, p.reason, p.from_line
+                );
+            }
+            None => msg += ".\nevery line had run: there is nothing to resume",
+        }
+        msg
     }
+}
+
+/// What was seen while waiting for a feed hold to complete.
+#[derive(Debug, Default)]
+pub(super) struct Held {
+    /// The status report that showed motion stopped, if one came.
+    status: Option<Status>,
+    /// Line answers (`ok` / `error:N`) read before it.
+    answers: usize,
 }

@@ -216,15 +216,19 @@ fn stream_to(link: &LinkArgs, program: &Program, opts: &SendOptions) -> anyhow::
         let mut port = SimPort::new(cfg);
         let result = stream::send(&mut port, program, &machine, opts);
         let stats = port.finish(24.0 * 3600.0);
+        port.save_laser_log()?;
         eprintln!(
-            "sim: laser {}, rx overflows {}, program lines {}, ok {}, errors {}, alarms {}, resets {}",
+            "sim: laser {}, rx overflows {}, program lines {}, ok {}, errors {}, alarms {}, resets {}, motion {:.0} ms, starved {:.0} ms ({:.2} %)",
             if stats.laser_on { "ON" } else { "off" },
             stats.rx_overflow_bytes,
             stats.program_lines,
             stats.oks,
             stats.errors,
             stats.alarms,
-            stats.resets
+            stats.resets,
+            stats.motion_s * 1e3,
+            stats.starved_s * 1e3,
+            stats.starved_percent()
         );
         print_report(result?);
     } else {

@@ -227,7 +227,8 @@ pub(crate) struct LinkArgs {
     #[arg(long, allow_negative_numbers = true, default_value_t = 10.0)]
     pub(crate) ack_timeout_s: f64,
     /// Simulator options KEY=VALUE (speedup=F, motion-speedup=F, set=N:V, drop-after=BYTES,
-    /// delay-ok=LINE:S, lose-ok=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE).
+    /// delay-ok=LINE:S, lose-ok=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE,
+    /// laser-log=PATH).
     #[arg(long = "sim")]
     pub(crate) sim: Vec<String>,
 }

@@ -58,6 +58,7 @@ impl Default for SimConfig {
             origin: OriginCorner::LowerLeft,
             settings,
             faults: Faults::default(),
+            laser_log_path: None,
         }
     }
 }
@@ -92,7 +93,8 @@ impl SimConfig {
 
     /// Apply one `key=value` option: `speedup=F`, `motion-speedup=F`, `baud=N`, `set=N:V` (a `$`
     /// setting), `drop-after=BYTES`, `delay-ok=LINE:SECONDS`, `lose-ok=LINE`, `garble=LINE`,
-    /// `error=LINE:CODE`, `alarm=LINE:CODE`.
+    /// `error=LINE:CODE`, `alarm=LINE:CODE`, `laser-log=PATH` (the laser log written at the end of
+    /// the run, see [`crate::machine::grbl_sim::SimPort::save_laser_log`]).
     pub fn apply(&mut self, opt: &str) -> Result<()> {
         let bad = || {
             Error::Invalid(format!(
@@ -109,6 +111,9 @@ impl SimConfig {
         };
         let one = |v: &str| -> Result<f64> { v.trim().parse().map_err(|_| bad()) };
         match key.trim() {
+            "laser-log" if !val.trim().is_empty() => {
+                self.laser_log_path = Some(std::path::PathBuf::from(val.trim()))
+            }
             "speedup" => self.speedup = one(val)?,
             "motion-speedup" => self.motion_speedup = one(val)?,
             "baud" => self.baud = one(val)? as u32,
@@ -156,11 +161,14 @@ mod tests {
             "alarm=7:1",
             "set=32:0",
             "speedup=10",
+            "laser-log=out/cuts.txt",
         ] {
             c.apply(o).unwrap();
         }
         assert_eq!(c.faults.delay_ok, Some((3, 2.5)));
         assert_eq!(c.settings[&32], 0.0);
+        assert_eq!(c.laser_log_path, Some("out/cuts.txt".into()));
+        assert!(c.apply("laser-log=").is_err());
         assert!(c.apply("nope=1").is_err());
         assert!(c.apply("speedup=-1").is_err());
     }

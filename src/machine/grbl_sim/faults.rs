@@ -51,7 +51,7 @@ impl Grbl {
             // The board stalls before answering: nothing else is read meanwhile.
             let r = match self.pending.take() {
                 Some(Pending::Room(b, r)) => {
-                    self.queue.push_back(b);
+                    self.queue.extend(b);
                     r
                 }
                 Some(Pending::Sync { reply, .. }) | Some(Pending::Until(_, reply)) => reply,

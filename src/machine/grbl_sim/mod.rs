@@ -4,26 +4,54 @@
 //! a receive buffer of `rx_buffer_bytes - 1` usable bytes that drops bytes on overflow as the board's
 //! interrupt handler does (and counts them); realtime characters `?`, `!`, `~` and 0x18 taken out of
 //! the stream on arrival; a main loop that pulls characters into an 80-byte line buffer, parses the
-//! G-code subset a laser uses (G0 G1 G4 G17 G20 G21 G90 G91 G94 G54, M2 M3 M4 M5 M7 M8 M9 M30, F S
-//! P N T X Y Z) and answers `ok` or `error:N`; a 15-block planner whose blocks run for the time
-//! GRBL's junction-deviation planner gives them; soft limits (ALARM:2), check mode, feed hold,
-//! resume and soft reset; the laser output as GRBL drives it in laser mode (M3 stays on at rest, M4
-//! and G0 off, off during a hold). Arcs (G2/G3), probing and jogging are not modelled: they answer
-//! `error:20` / `error:3`. Fault injection (see [`Faults`]) covers a dropped link, a delayed or lost
-//! `ok`, a garbled reply, and an error or alarm at a given program line.
+//! G-code subset a laser uses (G0 G1 G2 G3 G4 G17 G18 G19 G20 G21 G90 G91 G94 G54, M2 M3 M4 M5 M7
+//! M8 M9 M30, F S P N T X Y Z I J K R) and answers `ok` or `error:N`.
 //!
-//! [`Grbl`] is driven by explicit times, so it is deterministic; [`SimPort`] drives it from the
-//! wall clock (times a speed-up) as a [`Port`], and [`serve_pty`] serves it on a pseudo-terminal.
+//! Motion as GRBL plans it: targets rounded to whole steps (`$100`, `$101`), a move of zero steps
+//! on every axis dropped (answered `ok`, no block); a 15-block planner whose blocks run the
+//! trapezoidal profiles GRBL's junction-deviation planner gives them; arcs (G2/G3, XY plane only,
+//! centre `I J` or radius `R`) cut into chords by the `$12` tolerance as GRBL's arc generator does,
+//! the line answered once its last chord is queued (see `arc.rs` for the errors modelled); a feed
+//! hold that decelerates along the queued path (through later blocks if need be) and stops where
+//! the planner says; a soft reset that discards the queued blocks and the line being parsed, the
+//! machine resting where motion stopped. Soft limits (ALARM:2), check mode and cycle start too.
+//!
+//! The laser output as GRBL drives it in laser mode (`$32=1`): on during G1/G2/G3 motion with M3/M4
+//! and S>0, off for G0, M3 stays on at rest and M4 does not; in a hold the beam follows the
+//! decelerating motion and goes off once the hold is complete (GRBL's `DISABLE_LASER_DURING_HOLD`).
+//! Every piece of motion run with the beam on goes to the laser log ([`LaserCut`]), the piece of a
+//! block cut short by a hold, reset or alarm only as far as it really went. Starved time
+//! ([`SimStats::starved_s`]) is the planner waiting for the wire with too few blocks queued to
+//! keep the machine at speed, or none at all.
+//!
+//! Probing and jogging are not modelled: they answer `error:20` / `error:3`. Fault injection (see
+//! [`Faults`]) covers a dropped link, a delayed or lost `ok`, a garbled reply, and an error or
+//! alarm at a given program line.
+//!
+//! Program lines are numbered from 1 at power-up over the G-code lines the simulator receives (not
+//! `$` commands, not empty lines) and keep counting across soft resets, so a number names one line
+//! of one session: [`Faults`], [`LaserCut::line`] and [`SimStats::stopped_at_line`] all use it.
+//!
+//! [`Grbl`] is driven by explicit times, so it is deterministic; [`simulate_stream`] streams a
+//! program into it in simulated time; [`SimPort`] drives it from the wall clock (times a speed-up)
+//! as a [`Port`], and [`serve_pty`] serves it on a pseudo-terminal.
 //!
 //! [`Port`]: crate::machine::port::Port
 
+mod arc;
 mod config;
 mod faults;
+mod ideal;
+mod log;
 mod parser;
 mod planner;
 mod port;
+mod profile;
 mod protocol;
 mod state;
+
+pub use ideal::{SimRun, simulate_stream};
+pub use log::{LaserCut, format_laser_log, parse_laser_log};
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::AtomicBool;
@@ -36,8 +64,8 @@ use crate::machine::OriginCorner;
 /// The banner GRBL prints after a reset.
 pub const BANNER: &str = "Grbl 1.1h ['$' for help]";
 
-/// Faults to inject. Program lines are counted from 1 over the G-code lines the simulator receives
-/// (not `$` commands, not empty lines).
+/// Faults to inject. Program lines are counted from 1 at power-up over the G-code lines the simulator
+/// receives (not `$` commands, not empty lines), across soft resets.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Faults {
     /// Drop the link (as if the cable were pulled) after this many bytes from the host.
@@ -73,6 +101,8 @@ pub struct SimConfig {
     pub settings: BTreeMap<u16, f64>,
     /// Injected faults.
     pub faults: Faults,
+    /// Where [`SimPort::save_laser_log`] writes the laser log (`--sim laser-log=PATH`).
+    pub laser_log_path: Option<std::path::PathBuf>,
 }
 
 /// What happened during a simulation, for tests and the `--port sim` summary.
@@ -102,6 +132,33 @@ pub struct SimStats {
     pub laser_on: bool,
     /// Simulated seconds the laser was on while the machine stood still.
     pub laser_on_at_rest_s: f64,
+    /// Moves dropped by the planner because they round to zero steps on every axis (still `ok`).
+    pub zero_step_moves: u64,
+    /// Program line of the block in which motion last came to rest short of the queued path's end
+    /// (a feed hold, soft reset or alarm): the first line whose motion had not completed.
+    pub stopped_at_line: Option<u64>,
+    /// Simulated seconds the planner was starved while the program was still coming: its
+    /// look-ahead (the rest of the running block and the queued ones) shorter than the distance
+    /// to stop from the running block's feed, so the machine slows for want of blocks, or no block
+    /// at all; and the parser waiting for the wire, not in a hold, a dwell or a line that waits
+    /// for motion to end (M5, M2, G4 wait by design). Counted only once a later block starts, so
+    /// the job's end is not.
+    pub starved_s: f64,
+    /// The part of [`SimStats::starved_s`] with no block at all, the machine standing still.
+    pub planner_empty_s: f64,
+    /// Simulated seconds from the first block's start to the last block's end.
+    pub motion_s: f64,
+}
+
+impl SimStats {
+    /// Starved time as a share of motion time (%), 0 without motion.
+    pub fn starved_percent(&self) -> f64 {
+        if self.motion_s > 0.0 {
+            100.0 * self.starved_s / self.motion_s
+        } else {
+            0.0
+        }
+    }
 }
 
 /// Machine state as GRBL names it in status reports.
@@ -126,6 +183,20 @@ struct Spindle {
     s: f64,
 }
 
+/// The motion mode (modal group 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Motion {
+    /// G0.
+    Rapid,
+    /// G1.
+    Line,
+    /// G2, clockwise seen from +Z.
+    Cw,
+    /// G3, counter-clockwise.
+    Ccw,
+}
+
+/// A planner block (mm, mm/s), in whole steps.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Block {
     from: [f64; 2],
@@ -134,21 +205,26 @@ struct Block {
     max_entry_mm_s: f64,
     rapid: bool,
     spindle: Spindle,
+    /// Program line the block came from.
+    line: u64,
 }
 
+/// A piece of motion being run: a whole block, or part of one in a hold.
 #[derive(Debug, Clone, Copy)]
 struct Exec {
     block: Block,
+    profile: profile::Profile,
     t_start: f64,
     t_end: f64,
-    v_exit: f64,
+    /// Whether the piece ends where its planner block ends.
+    ends_block: bool,
 }
 
 /// Why the main loop is stuck on a parsed line.
 #[derive(Debug, Clone)]
 enum Pending {
-    /// A motion block waiting for a free planner slot.
-    Room(Block, Reply),
+    /// A line's motion blocks (several for an arc) waiting for free planner slots.
+    Room(VecDeque<Block>, Reply),
     /// A line that waits until all motion is done (spindle change, M2), then maybe dwells.
     Sync {
         dwell_s: f64,
@@ -168,7 +244,9 @@ enum Reply {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Modal {
-    rapid: bool,
+    motion: Motion,
+    /// 17, 18 or 19.
+    plane: u8,
     absolute: bool,
     inches: bool,
     feed_mm_min: f64,
@@ -179,7 +257,8 @@ struct Modal {
 impl Default for Modal {
     fn default() -> Self {
         Modal {
-            rapid: true,
+            motion: Motion::Rapid,
+            plane: 17,
             absolute: true,
             inches: false,
             feed_mm_min: 0.0,
@@ -207,9 +286,11 @@ pub struct Grbl {
     pending: Option<Pending>,
     exec: Option<Exec>,
     queue: VecDeque<Block>,
+    /// The pieces a hold still decelerates through, after the one running.
+    decel: VecDeque<(Block, f64, f64, bool)>,
     v_current: f64,
     last_dir: Option<[f64; 2]>,
-    hold: Option<f64>,
+    hold: bool,
     alarm: Option<u32>,
     check: bool,
     modal: Modal,
@@ -217,6 +298,16 @@ pub struct Grbl {
     target: [f64; 2],
     /// Machine position when not moving, mm.
     rest_pos: [f64; 2],
+    /// Where the planner's queued path ends, in steps (GRBL's `pl.position`).
+    pl_steps: [i64; 2],
+    laser_log: Vec<LaserCut>,
+    /// Starvation accounting: armed by a block start, the open gaps (starved, empty; s), first
+    /// start and last end.
+    starve_armed: bool,
+    gap_s: f64,
+    empty_gap_s: f64,
+    first_motion_s: Option<f64>,
+    last_motion_end_s: f64,
     stats: SimStats,
     link_up: bool,
     status_count: u64,
@@ -242,14 +333,22 @@ impl Grbl {
             pending: None,
             exec: None,
             queue: VecDeque::new(),
+            decel: VecDeque::new(),
             v_current: 0.0,
             last_dir: None,
-            hold: None,
+            hold: false,
             alarm: None,
             check: false,
             modal: Modal::default(),
             target: [0.0, 0.0],
             rest_pos: [0.0, 0.0],
+            pl_steps: [0, 0],
+            laser_log: Vec::new(),
+            starve_armed: false,
+            gap_s: 0.0,
+            empty_gap_s: 0.0,
+            first_motion_s: None,
+            last_motion_end_s: 0.0,
             stats: SimStats::default(),
             link_up: true,
             status_count: 0,
@@ -270,7 +369,15 @@ impl Grbl {
     pub fn stats(&self) -> SimStats {
         let mut s = self.stats.clone();
         s.laser_on = self.laser_on();
+        s.motion_s = self
+            .first_motion_s
+            .map_or(0.0, |t0| (self.last_motion_end_s - t0).max(0.0));
         s
+    }
+
+    /// Every piece of motion run with the beam on so far, in order.
+    pub fn laser_log(&self) -> &[LaserCut] {
+        &self.laser_log
     }
 
     /// Whether the link is still up (false after an injected drop).
@@ -294,6 +401,11 @@ impl Grbl {
             Some(e) => e.position_at(self.t),
             None => self.rest_pos,
         }
+    }
+
+    /// Speed along the path (mm/s) at the current time, 0 at rest.
+    pub fn speed_mm_s(&self) -> f64 {
+        self.exec.as_ref().map_or(0.0, |e| e.speed_at(self.t))
     }
 
     /// Whether nothing remains to do (no motion, no waiting line, no unread bytes).
@@ -344,11 +456,6 @@ impl Grbl {
         if let Some(e) = &self.exec {
             t = t.min(e.t_end);
         }
-        if let Some(h) = self.hold
-            && h > self.t
-        {
-            t = t.min(h);
-        }
         if let Some(Pending::Until(u, _)) = &self.pending {
             t = t.min(*u);
         }
@@ -363,12 +470,12 @@ impl Grbl {
             let next = self.next_internal_event();
             match next {
                 Some(t) if t <= now => {
-                    self.account_laser(t);
+                    self.account_time(t);
                     self.t = self.t.max(t);
                     self.handle_events();
                 }
                 _ => {
-                    self.account_laser(now);
+                    self.account_time(now);
                     self.t = self.t.max(now);
                     break;
                 }
@@ -396,11 +503,6 @@ impl Grbl {
         }
         if let Some(e) = &self.exec {
             t = t.min(e.t_end);
-        }
-        if let Some(h) = self.hold
-            && h > self.t
-        {
-            t = t.min(h);
         }
         if let Some(Pending::Until(u, _)) = &self.pending {
             t = t.min(*u);

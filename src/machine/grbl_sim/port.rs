@@ -6,8 +6,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use crate::machine::grbl_sim::{Grbl, PtySim, SimConfig, SimPort, SimStats};
+use std::path::PathBuf;
+
+use crate::machine::grbl_sim::{
+    Grbl, LaserCut, PtySim, SimConfig, SimPort, SimStats, format_laser_log,
+};
 use crate::machine::port::Port;
+use crate::util::fsutil::write_atomic;
 use crate::{Error, Result};
 
 impl SimPort {
@@ -28,6 +33,23 @@ impl SimPort {
     /// The shared simulator, for inspection after a run.
     pub fn sim(&self) -> Arc<Mutex<Grbl>> {
         self.sim.clone()
+    }
+
+    /// The laser log so far (see [`Grbl::laser_log`]).
+    pub fn laser_log(&self) -> Vec<LaserCut> {
+        let g = self.sim.lock().unwrap_or_else(|e| e.into_inner());
+        g.laser_log().to_vec()
+    }
+
+    /// Write the laser log atomically to the configured [`SimConfig::laser_log_path`], if any
+    /// (call after [`SimPort::finish`]); returns the path written.
+    pub fn save_laser_log(&self) -> Result<Option<PathBuf>> {
+        let g = self.sim.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(path) = g.config().laser_log_path.clone() else {
+            return Ok(None);
+        };
+        write_atomic(&path, format_laser_log(g.laser_log()).as_bytes())?;
+        Ok(Some(path))
     }
 
     /// Bring the simulator up to date and let it finish its work (at most `limit_s` simulated

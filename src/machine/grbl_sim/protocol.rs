@@ -1,7 +1,7 @@
 //! The line protocol: the serial interrupt (receive buffer, realtime characters), the line buffer
 //! and its comments, replies, `$` system commands and status reports.
 
-use crate::machine::grbl_sim::{Grbl, Reply, SimState};
+use crate::machine::grbl_sim::{Grbl, Motion, Reply, SimState};
 
 /// GRBL's line buffer (characters, including the terminator).
 const LINE_BUFFER_SIZE: usize = 80;
@@ -87,7 +87,7 @@ impl Grbl {
             word_num(p[1])
         );
         if mask & 2 != 0 {
-            let used = usize::from(self.exec.is_some()) + self.queue.len();
+            let used = self.blocks_in_planner();
             let free_blocks = self.cfg.planner_blocks.saturating_sub(used);
             let free_rx = self.cfg.rx_buffer_bytes - 1 - self.rx.len();
             s += &format!("|Bf:{free_blocks},{free_rx}");
@@ -184,7 +184,7 @@ impl Grbl {
         let Some(reply) = self.fault_before_line(&f, n) else {
             return;
         };
-        match self.gcode(line, reply) {
+        match self.gcode(line, n, reply) {
             Ok(()) => {}
             Err(code) => {
                 self.send_error(code);
@@ -255,8 +255,14 @@ impl Grbl {
     fn report_modes(&mut self) {
         let m = &self.modal;
         let text = format!(
-            "[GC:{} G54 G17 {} {} G94 M{} M{} T0 F{} S{}]\r\n",
-            if m.rapid { "G0" } else { "G1" },
+            "[GC:{} G54 G{} {} {} G94 M{} M{} T0 F{} S{}]\r\n",
+            match m.motion {
+                Motion::Rapid => "G0",
+                Motion::Line => "G1",
+                Motion::Cw => "G2",
+                Motion::Ccw => "G3",
+            },
+            m.plane,
             if m.inches { "G20" } else { "G21" },
             if m.absolute { "G90" } else { "G91" },
             m.spindle.mode,
@@ -295,6 +301,7 @@ impl Grbl {
         self.alarm = None;
         self.rest_pos = [0.0, 0.0];
         self.target = [0.0, 0.0];
+        self.sync_planner();
         self.send_reply(Reply::Ok);
     }
 
@@ -352,7 +359,8 @@ mod tests {
     #[test]
     fn check_mode_runs_nothing() {
         let mut g = Grbl::new(SimConfig::default());
-        let out = talk(&mut g, 0.0, "$C\nG1 X10 F100\nG7\n$C\n", 1.0);
+        let out = talk(&mut g, 0.0, "$C\nG1 X10 F100\nG2 X20 R5\nG7\n$C\n", 1.0);
+        assert_eq!(out.matches("ok").count(), 4, "arcs are checked too: {out}");
         assert!(
             out.contains("[MSG:Enabled]")
                 && out.contains("error:20")

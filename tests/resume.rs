@@ -68,3 +68,204 @@ fn a_status_mask_without_planner_counts_is_set_for_the_run_and_put_back() {
         r.warnings
     );
 }
+
+/// A program like the old writer's output: squares whose corners are kerf-sized arcs of 0.003 mm
+/// chords with zero-length repeats (moves GRBL drops: they take no planner block), joined by
+/// long sides.
+fn micro_segment_program(squares: usize) -> String {
+    let mut t = String::from("G21 G90 G17 G94\nM5 S0\nM4 S0\n");
+    let r = 0.075;
+    for k in 0..squares {
+        let (x0, y0) = (10.0 + 12.0 * k as f64, 10.0);
+        let corners = [
+            [x0 + 8.0, y0],
+            [x0 + 8.0, y0 + 8.0],
+            [x0, y0 + 8.0],
+            [x0, y0],
+        ];
+        let start = [x0 - r, y0];
+        t += &format!("G0 X{:.3} Y{:.3}\n", start[0], start[1]);
+        let mut first = true;
+        for (c, corner) in corners.iter().enumerate() {
+            // Quarter arc around each corner, starting a quarter turn after the previous side.
+            let a0 = std::f64::consts::FRAC_PI_2 * (c as f64 + 2.0);
+            for i in 0..=40 {
+                let a = a0 + std::f64::consts::FRAC_PI_2 * i as f64 / 40.0;
+                let (x, y) = (corner[0] + r * a.cos(), corner[1] + r * a.sin());
+                let feed = if first { " F1200 S800" } else { "" };
+                first = false;
+                t += &format!("G1 X{x:.3} Y{y:.3}{feed}\n");
+                if i % 13 == 0 {
+                    t += &format!("G1 X{x:.3} Y{y:.3}\n");
+                }
+            }
+        }
+        t += &format!("G1 X{:.3} Y{:.3}\n", start[0], start[1]);
+    }
+    t + "M5 S0\nG0 X0 Y0\nM2\n"
+}
+
+/// The laser-on segments of a G-code text, from its own words (an independent reading).
+fn cut_segments(text: &str) -> Vec<([f64; 2], [f64; 2])> {
+    let (mut pos, mut on, mut s, mut g1) = ([0.0, 0.0], false, 0.0, false);
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let words: Vec<(char, f64)> = line
+            .split_whitespace()
+            .filter_map(|w| Some((w.chars().next()?, w[1..].parse().ok()?)))
+            .collect();
+        let mut to = pos;
+        for &(c, v) in &words {
+            match c {
+                'G' if v == 0.0 => g1 = false,
+                'G' if v == 1.0 => g1 = true,
+                'M' if v == 3.0 || v == 4.0 => on = true,
+                'M' if v == 5.0 || v == 2.0 => on = false,
+                'S' => s = v,
+                'X' => to[0] = v,
+                'Y' => to[1] = v,
+                _ => {}
+            }
+        }
+        if g1 && on && s > 0.0 && to != pos {
+            out.push((pos, to));
+        }
+        pos = to;
+    }
+    out
+}
+
+fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    common::seg_dist(p, a, b)
+}
+
+/// Points of `segments` (every 0.05 mm and the ends) farther than `eps` mm from every cut of `log`.
+fn uncovered(
+    segments: &[([f64; 2], [f64; 2])],
+    log: &[buoyant::machine::grbl_sim::LaserCut],
+    eps: f64,
+) -> Vec<[f64; 2]> {
+    let mut missing = Vec::new();
+    for &(a, b) in segments {
+        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let n = (len / 0.05).ceil().max(1.0) as usize;
+        for i in 0..=n {
+            let f = i as f64 / n as f64;
+            let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+            if !log.iter().any(|c| seg_dist(p, c.from_mm, c.to_mm) <= eps) {
+                missing.push(p);
+            }
+        }
+    }
+    missing
+}
+
+/// The `--from-line N` of a stop message.
+fn from_line(msg: &str) -> usize {
+    let i = msg.rfind("--from-line ").unwrap_or_else(|| panic!("{msg}")) + 12;
+    msg[i..]
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+/// Stop the job with `stop` applied to the simulator (and `interrupt_after` wall seconds, if
+/// any), resume from the printed line on a fresh simulator, and check that the two laser logs
+/// together cut every segment of the file.
+fn stop_and_resume(stop: impl Fn(&mut SimConfig), interrupt_after: Option<f64>, what: &str) {
+    let m = machine();
+    let text = micro_segment_program(6);
+    let program = Program::parse(&text);
+    let mut cfg = SimConfig::for_machine(&m);
+    cfg.speedup = 10.0;
+    stop(&mut cfg);
+    let mut port = SimPort::new(cfg);
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    if let Some(s) = interrupt_after {
+        let f = flag.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_secs_f64(s));
+            f.store(true, std::sync::atomic::Ordering::SeqCst);
+        });
+    }
+    let opts = SendOptions {
+        interrupt: Some(flag),
+        ..SendOptions::default()
+    };
+    let e = send(&mut port, &program, &m, &opts)
+        .expect_err(what)
+        .to_string();
+    let stats = port.finish(600.0);
+    let first_log = port.sim().lock().unwrap().laser_log().to_vec();
+    let resume = from_line(&e);
+    // The resume line is no later than the line GRBL was running when it stopped.
+    if let Some(k) = stats.stopped_at_line {
+        let running = program.lines[k as usize - 1].number;
+        assert!(
+            resume <= running,
+            "{what}: resume {resume} after the running line {running}\n{e}"
+        );
+    }
+
+    let mut cfg = SimConfig::for_machine(&m);
+    cfg.speedup = 10.0;
+    let mut port = SimPort::new(cfg);
+    let opts = SendOptions {
+        from_line: Some(resume),
+        ..SendOptions::default()
+    };
+    send(&mut port, &program, &m, &opts).unwrap_or_else(|e| panic!("{what}: resume: {e}"));
+    port.finish(600.0);
+    let mut log = first_log;
+    log.extend_from_slice(port.sim().lock().unwrap().laser_log());
+
+    let segments = cut_segments(&text);
+    // One step at 80 steps/mm: GRBL cuts to the nearest step.
+    let missing = uncovered(&segments, &log, 0.0125);
+    assert!(
+        missing.is_empty(),
+        "{what}: resuming at line {resume} left {} point(s) uncut, first {:?}\n{e}",
+        missing.len(),
+        missing.first()
+    );
+}
+
+#[test]
+fn resuming_after_a_rejected_line_cuts_everything() {
+    for line in [150, 420, 777] {
+        stop_and_resume(
+            |c| c.faults.error_at_line = Some((line, 20)),
+            None,
+            &format!("error at line {line}"),
+        );
+    }
+}
+
+#[test]
+fn resuming_after_ctrl_c_cuts_everything() {
+    for (mask, after) in [(3.0, 0.4), (1.0, 0.7), (2.0, 1.0)] {
+        stop_and_resume(
+            |c| {
+                c.settings.insert(10, mask);
+            },
+            Some(after),
+            &format!("Ctrl-C after {after} s with $10={mask}"),
+        );
+    }
+}
+
+#[test]
+fn resuming_after_an_alarm_or_a_lost_link_cuts_everything() {
+    stop_and_resume(
+        |c| c.faults.alarm_at_line = Some((500, 1)),
+        None,
+        "alarm at line 500",
+    );
+    stop_and_resume(
+        |c| c.faults.drop_link_after_bytes = Some(9000),
+        None,
+        "link lost after 9000 bytes",
+    );
+}

@@ -48,6 +48,7 @@ fn main() {
                     time_budget: Duration::from_secs(20),
                 },
                 png_px_per_mm: 2.0,
+                gcode: Default::default(),
                 progress: false,
             };
             let t1 = Instant::now();

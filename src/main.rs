@@ -49,7 +49,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             out,
             machines,
             profiles,
-        } => write_gcode(&job, &machine, &out, machines, profiles),
+            arcs,
+        } => write_gcode(
+            &job,
+            &machine,
+            &out,
+            machines,
+            profiles,
+            &arcs.gcode_options(),
+        ),
         Command::Send {
             file,
             link,
@@ -110,17 +118,19 @@ fn write_gcode(
     out: &Path,
     machines: Option<PathBuf>,
     profiles: Option<PathBuf>,
+    opts: &gcode::GcodeOptions,
 ) -> anyhow::Result<ExitCode> {
     let m = MachineCatalog::new(machines).get(machine)?;
     let j = gcode::read_job_json(job)?;
-    let written = gcode::write_job_files(&j, &m, &Catalog::new(profiles), out)?;
+    let written = gcode::write_job_files(&j, &m, &Catalog::new(profiles), opts, out)?;
     for (path, g) in written {
         println!(
-            "{}: sheet {}, estimated time {} ({:.0} s)",
+            "{}: sheet {}, estimated time {} ({:.0} s), {} overloaded windows",
             path.display(),
             g.sheet_index,
             gcode::format_duration(g.estimated_time_s),
-            g.estimated_time_s
+            g.estimated_time_s,
+            g.overloaded_windows
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -28,6 +28,8 @@ pub struct MakeOptions {
     pub layout: LayoutOptions,
     /// Resolution of the PNG previews (pixels per mm).
     pub png_px_per_mm: f64,
+    /// The G-code writer's tolerance, arcs and byte budget.
+    pub gcode: crate::machine::gcode::GcodeOptions,
     /// Show a progress bar on a terminal.
     pub progress: bool,
 }
@@ -114,7 +116,8 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
     write_overview_png(&ov, &overview, (opts.png_px_per_mm / 2.0).max(0.5))?;
     files.push(ov);
     stage("G-code per sheet");
-    let gcode = crate::machine::gcode::write_sheet_files(job, &machine, &catalog, dir)?;
+    let gcode =
+        crate::machine::gcode::write_sheet_files(job, &machine, &catalog, &opts.gcode, dir)?;
     let (mut cut, mut time) = (0.0, 0.0);
     for (path, g) in &gcode {
         cut += g.laser_length_mm;

@@ -44,6 +44,8 @@ pub(crate) enum Command {
         /// Folder of extra material profiles.
         #[arg(long)]
         profiles: Option<PathBuf>,
+        #[command(flatten)]
+        arcs: ArcsArgs,
     },
     /// Stream a G-code file to a GRBL laser (or the simulator with `--port sim`).
     Send {
@@ -353,6 +355,29 @@ pub(crate) struct LayoutArgs {
     /// Time budget of the nesting search (s).
     #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     pub(crate) time_budget: f64,
+    #[command(flatten)]
+    pub(crate) arcs: ArcsArgs,
+}
+
+/// Whether the G-code writer fits `G2`/`G3` arcs (off by default until measured on machines).
+#[derive(Args, Clone, Copy)]
+pub(crate) struct ArcsArgs {
+    /// Write runs of points on a circle (within the writer tolerance) as G2/G3 arcs.
+    #[arg(long, overrides_with = "no_arcs")]
+    pub(crate) arcs: bool,
+    /// Write every path as straight G1 moves (the default).
+    #[arg(long, overrides_with = "arcs")]
+    pub(crate) no_arcs: bool,
+}
+
+impl ArcsArgs {
+    /// The writer's options: default tolerance and budget, arcs as asked.
+    pub(crate) fn gcode_options(self) -> buoyant::machine::gcode::GcodeOptions {
+        buoyant::machine::gcode::GcodeOptions {
+            arcs: self.arcs && !self.no_arcs,
+            ..Default::default()
+        }
+    }
 }
 
 impl LayoutArgs {
@@ -393,6 +418,7 @@ impl LayoutArgs {
                 time_budget: std::time::Duration::from_secs_f64(self.time_budget),
             },
             png_px_per_mm: 2.0,
+            gcode: self.arcs.gcode_options(),
             progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
         })
     }

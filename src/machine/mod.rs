@@ -1,15 +1,16 @@
 //! The machine wing: from the job to the laser.
 //!
 //! In: a [`crate::layout::job::Job`] and a [`Machine`] profile. Out: G-code per sheet ([`gcode`],
-//! its running time from the planner model in [`motion`]) and the bytes streamed to a controller
-//! ([`stream`]) over a [`port::Port`]: a real serial port or the simulated GRBL ([`grbl_sim`]) that
-//! dry runs and the tests share.
+//! its running time from the planner model in [`motion`], its wire load checked by [`budget`]) and
+//! the bytes streamed to a controller ([`stream`]) over a [`port::Port`]: a real serial port or the
+//! simulated GRBL ([`grbl_sim`]) that dry runs and the tests share.
 //!
 //! This file owns the machine profiles (`machines/*.yaml`, one per laser cutter): bed, origin,
 //! power scale, feeds, kerf and air assist. The shipped profiles are compiled into the binary; a
 //! folder named by `BUOYANT_MACHINES` (or `--machines`) is searched first, so users can add or
 //! override machines by name ([`MachineCatalog`]).
 
+pub mod budget;
 pub mod gcode;
 pub mod grbl_sim;
 pub mod motion;

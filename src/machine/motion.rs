@@ -1,6 +1,8 @@
 //! The motion-time model of GRBL's planner, shared by the G-code writer's time estimate and the
 //! simulated GRBL: junction speeds by the junction-deviation rule, forward and backward passes over
-//! planned blocks, and each block's time under trapezoidal acceleration (mm, s).
+//! planned blocks, and each block's time under trapezoidal acceleration (mm, s). Arcs (`G2`/`G3`)
+//! enter the model as GRBL executes them: cut into chords within `$12` ([`ARC_TOLERANCE_MM`]),
+//! each chord a planner block.
 
 /// GRBL's default junction deviation `$11` (mm), used by the time model.
 pub const JUNCTION_DEVIATION_MM: f64 = 0.01;
@@ -130,6 +132,66 @@ pub fn plan_blocks(moves: &[Move], accel_mm_s2: f64) -> Vec<PlanBlock> {
     out
 }
 
+/// GRBL's default arc tolerance `$12` (mm): the chord error of its arc segments.
+pub const ARC_TOLERANCE_MM: f64 = 0.002;
+
+/// Signed sweep (rad, negative clockwise) of the arc from `start` to `end`, both relative to the
+/// centre, as GRBL 1.1 reads `G2`/`G3` with `I J`: the turn in the arc's direction, in (0, 2 pi],
+/// so a start equal to the end is a full circle.
+pub fn arc_sweep_rad(start: [f64; 2], end: [f64; 2], clockwise: bool) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let mut ang =
+        (start[0] * end[1] - start[1] * end[0]).atan2(start[0] * end[0] + start[1] * end[1]);
+    // GRBL's ARC_ANGULAR_TRAVEL_EPSILON decides when a tiny turn is a full circle instead.
+    if clockwise {
+        if ang >= -5e-7 {
+            ang -= tau;
+        }
+    } else if ang <= 5e-7 {
+        ang += tau;
+    }
+    ang
+}
+
+/// The chords GRBL cuts the arc from `from` to `to` around `centre` into (mm), as moves at
+/// `feed_mm_min`: as many as `$12` = [`ARC_TOLERANCE_MM`] asks, the last one ending exactly at `to`.
+pub fn arc_moves(
+    from: [f64; 2],
+    to: [f64; 2],
+    centre: [f64; 2],
+    clockwise: bool,
+    feed_mm_min: f64,
+) -> Vec<Move> {
+    let s = [from[0] - centre[0], from[1] - centre[1]];
+    let e = [to[0] - centre[0], to[1] - centre[1]];
+    let r = s[0].hypot(s[1]);
+    let sweep = arc_sweep_rad(s, e, clockwise);
+    let tol = ARC_TOLERANCE_MM.min(r);
+    // GRBL's segment count (mc_arc): floor(|sweep| r / 2 / sqrt(tol (2 r - tol))).
+    let n = ((0.5 * sweep.abs() * r) / (tol * (2.0 * r - tol)).sqrt().max(1e-12)).floor();
+    let n = (n as usize).max(1);
+    let mut out = Vec::with_capacity(n);
+    let mut prev = from;
+    for k in 1..=n {
+        let p = if k == n {
+            to
+        } else {
+            let (sin, cos) = (sweep * k as f64 / n as f64).sin_cos();
+            [
+                centre[0] + s[0] * cos - s[1] * sin,
+                centre[1] + s[0] * sin + s[1] * cos,
+            ]
+        };
+        out.push(Move {
+            from: prev,
+            to: p,
+            feed_mm_min,
+        });
+        prev = p;
+    }
+    out
+}
+
 /// Estimated time (s) to run `moves` from rest to rest with acceleration `accel_mm_s2`.
 pub fn estimate_time_s(moves: &[Move], accel_mm_s2: f64) -> f64 {
     let blocks = plan_blocks(moves, accel_mm_s2);
@@ -181,5 +243,26 @@ mod tests {
             },
         ];
         assert!((estimate_time_s(&back, 1000.0) - 2.0 * exact).abs() < 1e-6);
+    }
+
+    #[test]
+    fn arcs_as_grbl_segments_them() {
+        // Quarter circle of radius 10 mm, counter-clockwise from (10, 0) to (0, 10).
+        let m = arc_moves([10.0, 0.0], [0.0, 10.0], [0.0, 0.0], false, 600.0);
+        let expect = (0.25 * std::f64::consts::TAU * 10.0 / 2.0 / (0.002f64 * 19.998).sqrt())
+            .floor() as usize;
+        assert_eq!(m.len(), expect);
+        assert_eq!(m.last().unwrap().to, [0.0, 10.0]);
+        for mv in &m {
+            // Every chord end on the circle, every chord about $12 from it (GRBL rounds down).
+            assert!((mv.to[0].hypot(mv.to[1]) - 10.0).abs() < 1e-9);
+            let mid = [(mv.from[0] + mv.to[0]) / 2.0, (mv.from[1] + mv.to[1]) / 2.0];
+            assert!(10.0 - mid[0].hypot(mid[1]) <= 1.5 * ARC_TOLERANCE_MM);
+        }
+        // Clockwise the other way round is three quarters; start = end is a full turn.
+        let cw = arc_sweep_rad([10.0, 0.0], [0.0, 10.0], true);
+        assert!((cw + 0.75 * std::f64::consts::TAU).abs() < 1e-12);
+        let full = arc_sweep_rad([10.0, 0.0], [10.0, 0.0], false);
+        assert!((full - std::f64::consts::TAU).abs() < 1e-12);
     }
 }

@@ -1,5 +1,5 @@
 //! GRBL 1.1 laser G-code from a [`Job`] sheet, with its running time estimated by
-//! [`crate::machine::motion`].
+//! [`crate::machine::motion`] and its wire load kept by [`crate::machine::budget`].
 //!
 //! Guarantees of [`write_sheet`]: header `G21 G90 G17 G94`, `M5 S0`, the machine's power mode and
 //! air assist; parts ordered deepest `nest_depth` first, then nearest neighbour; per part engrave,
@@ -8,18 +8,67 @@
 //! characters; no `$` setting writes (the required settings are stated in a comment); footer
 //! `M9 M5 S0`, `G0 X0 Y0`, `M2`; every move inside the bed, else an error naming sheet, part and point.
 //! Kerf is not applied here: the layout stage offsets paths.
+//!
+//! Coordinates are printed on a 0.001 mm grid and no move has zero length on it. Where a window of
+//! 15 moves needs more bytes per second than the wire carries, the writer merges moves of that
+//! window (every vertex of the job within half its tolerance of the result) until it does not; the
+//! windows it cannot fix are counted in [`SheetGcode::overloaded_windows`] and the header. With
+//! [`GcodeOptions::arcs`], runs of vertices on a circle become `G2`/`G3` ([`arcs`]).
+
+pub mod arcs;
+mod emit;
+pub mod plan;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::layout::job::{Job, JobPart, Operation, Polyline, Sheet};
 use crate::machine::Machine;
+use crate::machine::budget::{BudgetReport, windows};
 use crate::machine::motion::{Move, estimate_time_s};
 use crate::profiles::{Catalog, LaserPass, LaserSettings};
 use crate::{Error, Result};
+use emit::{Body, costs_of, emit, keep_budget};
+use plan::{PathPlan, dist, num};
 
 /// Longest line the writer emits (characters); GRBL's line buffer holds 80.
 pub const MAX_LINE_CHARS: usize = 80;
+/// Default writer tolerance (mm): merges and arcs keep the job's vertices within half of it.
+pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
+
+/// The writer's choices.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GcodeOptions {
+    /// Tolerance t (mm): merged moves and arcs keep every vertex of the job's paths within t / 2.
+    pub tolerance_mm: f64,
+    /// Fit `G2`/`G3` arcs where at least 3 segments lie on a circle within t / 2.
+    pub arcs: bool,
+    /// Merge moves where a window of 15 moves needs more bytes/s than the wire carries.
+    pub keep_budget: bool,
+}
+
+impl Default for GcodeOptions {
+    fn default() -> Self {
+        GcodeOptions {
+            tolerance_mm: DEFAULT_TOLERANCE_MM,
+            arcs: false,
+            keep_budget: true,
+        }
+    }
+}
+
+impl GcodeOptions {
+    /// An error unless the tolerance is a length in mm from 0 to 1.
+    pub fn validate(&self) -> Result<()> {
+        if !(0.0..=1.0).contains(&self.tolerance_mm) {
+            return Err(Error::Invalid(format!(
+                "G-code tolerance {} mm must be from 0 to 1 mm",
+                self.tolerance_mm
+            )));
+        }
+        Ok(())
+    }
+}
 
 /// The G-code of one sheet and what it will take.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,24 +83,18 @@ pub struct SheetGcode {
     pub laser_length_mm: f64,
     /// Length of G0 travel (mm).
     pub travel_length_mm: f64,
+    /// Windows of 15 moves still needing more bytes/s than the machine's wire carries.
+    pub overloaded_windows: usize,
+    /// Highest bytes/s of a window over the wire's `baud / 10` (0 without windows).
+    pub worst_window_ratio: f64,
+    /// `G2`/`G3` lines in the program.
+    pub arc_count: usize,
 }
 
 /// `h:mm:ss` for a duration in seconds.
 pub fn format_duration(seconds: f64) -> String {
     let s = seconds.max(0.0).round() as u64;
     format!("{}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
-}
-
-/// Format a coordinate (mm) with 3 decimals, trailing zeros trimmed.
-fn num(v: f64) -> String {
-    let mut s = format!("{v:.3}");
-    while s.contains('.') && (s.ends_with('0') || s.ends_with('.')) {
-        s.pop();
-    }
-    if s == "-0" {
-        s = "0".into();
-    }
-    s
 }
 
 /// Printable ASCII only, at most `max` characters, so comments never break a line.
@@ -69,20 +112,16 @@ fn clean(text: &str, max: usize) -> String {
         .collect()
 }
 
-/// Mutable state while emitting one program.
-struct Emitter<'a> {
+/// Orders the paths of a sheet and plans them, checking every point against the bed.
+struct Planner<'a> {
     machine: &'a Machine,
-    lines: Vec<String>,
+    opts: GcodeOptions,
     pos: [f64; 2],
-    feed: Option<f64>,
-    power: Option<i64>,
-    moves: Vec<Move>,
-    laser_mm: f64,
-    travel_mm: f64,
+    plans: Vec<PathPlan>,
     context: String,
 }
 
-impl Emitter<'_> {
+impl Planner<'_> {
     fn check(&self, p: [f64; 2], part: &str, op: Operation) -> Result<()> {
         let b = self.machine.bed_bounds_mm();
         let eps = 1e-6;
@@ -104,73 +143,19 @@ impl Emitter<'_> {
         Ok(())
     }
 
-    fn travel(&mut self, to: [f64; 2]) {
-        if (to[0] - self.pos[0]).abs() < 5e-4 && (to[1] - self.pos[1]).abs() < 5e-4 {
-            return;
-        }
-        self.lines
-            .push(format!("G0 X{} Y{}", num(to[0]), num(to[1])));
-        self.moves.push(Move {
-            from: self.pos,
-            to,
-            feed_mm_min: self.machine.travel_feed_mm_min,
-        });
-        self.travel_mm += dist(self.pos, to);
-        self.pos = to;
-    }
-
-    fn cut(&mut self, to: [f64; 2], pass: &LaserPass) {
-        let s = (pass.power_pct / 100.0 * self.machine.s_max).round() as i64;
-        let feed = pass.speed_mm_min.min(self.machine.max_feed_mm_min);
-        let mut line = format!("G1 X{} Y{}", num(to[0]), num(to[1]));
-        if self.feed != Some(feed) {
-            line += &format!(" F{}", num(feed));
-            self.feed = Some(feed);
-        }
-        if self.power != Some(s) {
-            line += &format!(" S{s}");
-            self.power = Some(s);
-        }
-        self.lines.push(line);
-        self.moves.push(Move {
-            from: self.pos,
-            to,
-            feed_mm_min: feed,
-        });
-        self.laser_mm += dist(self.pos, to);
-        self.pos = to;
-    }
-
-    /// All passes of one path, already in machine coordinates and rotated/reversed for entry.
+    /// Plan one path (machine coordinates, entry first); the head ends where its last pass ends.
     fn path(&mut self, pts: &[[f64; 2]], closed: bool, pass: &LaserPass) {
-        if pts.is_empty() {
-            return;
-        }
-        self.travel(pts[0]);
-        let mut forward = true;
-        for _ in 0..pass.passes {
-            if closed {
-                for &p in pts[1..].iter().chain(std::iter::once(&pts[0])) {
-                    self.cut(p, pass);
-                }
+        let o = &self.opts;
+        if let Some(p) = PathPlan::new(pts, closed, *pass, o.tolerance_mm, o.arcs) {
+            // Open paths go back and forth, so an even number of passes ends at the entry.
+            self.pos = if closed || pass.passes.is_multiple_of(2) {
+                p.pts[0]
             } else {
-                // Open paths go back and forth, so a second pass needs no travel.
-                let seq: Vec<[f64; 2]> = if forward {
-                    pts[1..].to_vec()
-                } else {
-                    pts[..pts.len() - 1].iter().rev().copied().collect()
-                };
-                for p in seq {
-                    self.cut(p, pass);
-                }
-                forward = !forward;
-            }
+                p.pts[p.last()]
+            };
+            self.plans.push(p);
         }
     }
-}
-
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
 }
 
 /// The best entry into `p` from `from`: (distance, vertex index, reversed). Closed paths may start
@@ -239,7 +224,7 @@ fn part_entry_distance(part: &JobPart, off: [f64; 2], from: [f64; 2]) -> f64 {
 }
 
 /// Write the G-code of one sheet of job `job_name` (material `material`, `sheet_count` sheets in
-/// all) for `machine` with `laser` settings.
+/// all) for `machine` with `laser` settings and the default [`GcodeOptions`].
 pub fn write_sheet(
     job_name: &str,
     material: &str,
@@ -248,33 +233,63 @@ pub fn write_sheet(
     machine: &Machine,
     laser: &LaserSettings,
 ) -> Result<SheetGcode> {
-    let off = machine.sheet_offset_mm(sheet.width_mm, sheet.height_mm);
-    let mut e = Emitter {
+    let opts = GcodeOptions::default();
+    write_sheet_with(
+        job_name,
+        material,
+        sheet,
+        sheet_count,
         machine,
-        lines: Vec::new(),
+        laser,
+        &opts,
+    )
+}
+
+/// [`write_sheet`] with the writer's options `opts`.
+pub fn write_sheet_with(
+    job_name: &str,
+    material: &str,
+    sheet: &Sheet,
+    sheet_count: usize,
+    machine: &Machine,
+    laser: &LaserSettings,
+    opts: &GcodeOptions,
+) -> Result<SheetGcode> {
+    opts.validate()?;
+    let off = machine.sheet_offset_mm(sheet.width_mm, sheet.height_mm);
+    let mut planner = Planner {
+        machine,
+        opts: *opts,
         pos: [0.0, 0.0],
-        feed: None,
-        power: None,
-        moves: Vec::new(),
-        laser_mm: 0.0,
-        travel_mm: 0.0,
+        plans: Vec::new(),
         context: format!("sheet {}", sheet.index),
     };
-    e.parts(sheet, off, laser)?;
-    let body_end = e.pos;
-    let estimated = estimate_time_s(&e.moves, machine.acceleration_mm_s2)
-        + estimate_time_s(
-            &[Move {
-                from: body_end,
-                to: [0.0, 0.0],
-                feed_mm_min: machine.travel_feed_mm_min,
-            }],
-            machine.acceleration_mm_s2,
-        );
-
-    let header = header_lines(job_name, material, sheet, sheet_count, estimated, &e);
+    planner.parts(sheet, off, laser)?;
+    let footer = footer_lines(machine);
+    let body = if opts.keep_budget {
+        keep_budget(&mut planner.plans, machine, &footer)
+    } else {
+        emit(&planner.plans, machine)
+    };
+    let budget =
+        crate::machine::budget::report(&windows(&costs_of(&body, &footer, machine), machine.baud));
+    let body_end = body.moves.last().map_or([0.0, 0.0], |m| m.to);
+    let home = Move {
+        from: body_end,
+        to: [0.0, 0.0],
+        feed_mm_min: machine.travel_feed_mm_min,
+    };
+    let estimated = estimate_time_s(&body.moves, machine.acceleration_mm_s2)
+        + estimate_time_s(&[home], machine.acceleration_mm_s2);
+    let info = HeaderInfo {
+        estimated_s: estimated,
+        body: &body,
+        budget: &budget,
+        opts,
+    };
+    let header = header_lines(job_name, material, sheet, sheet_count, machine, &info);
     let mut text = String::new();
-    for l in header.iter().chain(&e.lines).chain(&footer_lines(machine)) {
+    for l in header.iter().chain(&body.lines).chain(&footer) {
         debug_assert!(l.len() <= MAX_LINE_CHARS, "line too long: {l}");
         text.push_str(l);
         text.push('\n');
@@ -283,31 +298,41 @@ pub fn write_sheet(
         sheet_index: sheet.index,
         text,
         estimated_time_s: estimated,
-        laser_length_mm: e.laser_mm,
-        travel_length_mm: e.travel_mm + dist(body_end, [0.0, 0.0]),
+        laser_length_mm: body.laser_mm,
+        travel_length_mm: body.travel_mm + dist(body_end, [0.0, 0.0]),
+        overloaded_windows: budget.overloaded,
+        worst_window_ratio: budget.worst_ratio,
+        arc_count: body.arcs,
     })
 }
 
+/// What the header states about the body.
+struct HeaderInfo<'a> {
+    estimated_s: f64,
+    body: &'a Body,
+    budget: &'a BudgetReport,
+    opts: &'a GcodeOptions,
+}
+
 /// The header of a sheet program: comments (job, sheet, machine, required settings, the
-/// `estimated_s` and lengths of `e`), then units and modes, laser off, the power mode at S0 and
-/// air assist on.
+/// estimate, lengths and budget of `info`), then units and modes, laser off, the power mode at S0
+/// and air assist on.
 fn header_lines(
     job_name: &str,
     material: &str,
     sheet: &Sheet,
     sheet_count: usize,
-    estimated_s: f64,
-    e: &Emitter,
+    machine: &Machine,
+    info: &HeaderInfo,
 ) -> Vec<String> {
-    let machine = e.machine;
     let mut est = String::new();
     let _ = write!(
         est,
         "; estimated time {} ({} s), laser {} mm, travel {} mm",
-        format_duration(estimated_s),
-        estimated_s.round(),
-        e.laser_mm.round(),
-        e.travel_mm.round()
+        format_duration(info.estimated_s),
+        info.estimated_s.round(),
+        info.body.laser_mm.round(),
+        info.body.travel_mm.round()
     );
     let mut lines = vec![
         format!("; buoyant job {}", clean(job_name, 60)),
@@ -323,10 +348,20 @@ fn header_lines(
             num(machine.s_max)
         ),
         format!(
-            "; G0 runs at $110/$111 = {} mm/min; paths as given (kerf by layout)",
+            "; G0 runs at $110/$111 = {} mm/min; kerf applied by layout",
             num(machine.travel_feed_mm_min)
         ),
         est,
+        format!(
+            "; tolerance {} mm, arcs {} ({} G2/G3)",
+            num(info.opts.tolerance_mm),
+            if info.opts.arcs { "on" } else { "off" },
+            info.body.arcs
+        ),
+        format!(
+            "; overloaded windows {} of {} (15 moves over {} baud)",
+            info.budget.overloaded, info.budget.windows, machine.baud
+        ),
         "G21 G90 G17 G94".to_string(),
         "M5 S0".to_string(),
         format!("{} S0", machine.power_mode.word()),
@@ -352,7 +387,7 @@ fn footer_lines(machine: &Machine) -> Vec<String> {
     lines
 }
 
-impl Emitter<'_> {
+impl Planner<'_> {
     /// Every part of `sheet` (offset `off` into machine coordinates): deeper parts first
     /// (part-in-part), then nearest neighbour within a depth.
     fn parts(&mut self, sheet: &Sheet, off: [f64; 2], laser: &LaserSettings) -> Result<()> {
@@ -405,22 +440,25 @@ impl Emitter<'_> {
     }
 }
 
-/// G-code for every sheet of `job` on `machine`, with laser settings from the job's material in `catalog`.
+/// G-code for every sheet of `job` on `machine`, with laser settings from the job's material in
+/// `catalog` and the default [`GcodeOptions`].
 pub fn write_job(job: &Job, machine: &Machine, catalog: &Catalog) -> Result<Vec<SheetGcode>> {
+    write_job_with(job, machine, catalog, &GcodeOptions::default())
+}
+
+/// [`write_job`] with the writer's options `opts`.
+pub fn write_job_with(
+    job: &Job,
+    machine: &Machine,
+    catalog: &Catalog,
+    opts: &GcodeOptions,
+) -> Result<Vec<SheetGcode>> {
     let material = catalog.sheet(&job.material)?;
     let laser = machine.laser_settings(&material)?;
+    let n = job.sheets.len();
     job.sheets
         .iter()
-        .map(|s| {
-            write_sheet(
-                &job.name,
-                &job.material,
-                s,
-                job.sheets.len(),
-                machine,
-                &laser,
-            )
-        })
+        .map(|s| write_sheet_with(&job.name, &job.material, s, n, machine, &laser, opts))
         .collect()
 }
 
@@ -454,15 +492,17 @@ pub fn read_job_json(path: &Path) -> Result<Job> {
     })
 }
 
-/// Write one G-code file per sheet of `job` (atomically) and return the paths with their programs.
+/// Write one G-code file per sheet of `job` with `opts` (atomically) and return the paths with
+/// their programs.
 pub fn write_job_files(
     job: &Job,
     machine: &Machine,
     catalog: &Catalog,
+    opts: &GcodeOptions,
     out: &Path,
 ) -> Result<Vec<(PathBuf, SheetGcode)>> {
     let n = job.sheets.len();
-    write_programs(job, machine, catalog, |i| sheet_path(out, i, n))
+    write_programs(job, machine, catalog, opts, |i| sheet_path(out, i, n))
 }
 
 /// Write one G-code file per sheet of `job` into `dir` (atomically), named like the sheet's SVG,
@@ -471,9 +511,10 @@ pub fn write_sheet_files(
     job: &Job,
     machine: &Machine,
     catalog: &Catalog,
+    opts: &GcodeOptions,
     dir: &Path,
 ) -> Result<Vec<(PathBuf, SheetGcode)>> {
-    write_programs(job, machine, catalog, |i| {
+    write_programs(job, machine, catalog, opts, |i| {
         dir.join(format!("{}-sheet-{i:02}.gcode", job.name))
     })
 }
@@ -483,9 +524,10 @@ fn write_programs(
     job: &Job,
     machine: &Machine,
     catalog: &Catalog,
+    opts: &GcodeOptions,
     path_of: impl Fn(usize) -> PathBuf,
 ) -> Result<Vec<(PathBuf, SheetGcode)>> {
-    let programs = write_job(job, machine, catalog)?;
+    let programs = write_job_with(job, machine, catalog, opts)?;
     let mut written = Vec::with_capacity(programs.len());
     for (i, g) in programs.into_iter().enumerate() {
         let path = path_of(i + 1);

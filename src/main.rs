@@ -196,6 +196,7 @@ fn send_options(link: &LinkArgs) -> SendOptions {
         progress: true,
         ack_timeout: Duration::from_secs_f64(link.ack_timeout_s.max(0.1)),
         interrupt: Some(flag),
+        baud: link.baud,
         ..SendOptions::default()
     }
 }
@@ -254,6 +255,14 @@ fn print_report(r: stream::SendReport) {
     println!(
         "done: {} lines, {} bytes in {:.1} s streaming, {:.1} s total ({}, rx buffer {} bytes)",
         r.lines_acked, r.bytes_sent, r.stream_s, r.elapsed_s, r.firmware, r.rx_buffer_bytes
+    );
+    let b = &r.budget;
+    let worst = b.worst_line.map_or(String::new(), |l| {
+        format!(", busiest at line {l}: {:.2} x the wire", b.worst_ratio)
+    });
+    println!(
+        "wire budget: {} of {} windows of 15 moves need more bytes/s than the wire carries{worst}",
+        b.overloaded, b.windows
     );
 }
 

@@ -269,3 +269,95 @@ fn resuming_after_an_alarm_or_a_lost_link_cuts_everything() {
         "link lost after 9000 bytes",
     );
 }
+
+/// The wire budget in `send`'s report: how many windows of 15 moves outrun the wire.
+fn budget_line(stdout: &str) -> (usize, usize) {
+    let l = stdout
+        .lines()
+        .find(|l| l.starts_with("wire budget: "))
+        .unwrap_or_else(|| panic!("no wire budget in:\n{stdout}"));
+    let nums: Vec<usize> = l
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    (nums[0], nums[1])
+}
+
+#[test]
+fn the_binary_reports_the_wire_budget_and_resumes_from_its_hint() {
+    let d = tempfile::tempdir().unwrap();
+    let micro = common::write_file(d.path(), "micro.gcode", micro_segment_program(2));
+    let long = common::write_file(d.path(), "long.gcode", common::short_lines(200));
+    let o = common::run(
+        d.path(),
+        &["send", &long, "--port", "sim", "--sim", "speedup=1000"],
+    );
+    assert!(o.status.success(), "{}", common::err(&o));
+    let (over, windows) = budget_line(&common::out(&o));
+    assert!(
+        windows > 150 && over == 0,
+        "0.3-0.6 mm moves at 3000 mm/min: {over} of {windows}"
+    );
+
+    // Stopped by an error: the hint names a line, and the run from it plus the first run cut it all.
+    let log1 = d.path().join("first.log");
+    let o = common::run(
+        d.path(),
+        &[
+            "send",
+            &micro,
+            "--port",
+            "sim",
+            "--sim",
+            "speedup=10",
+            "--sim",
+            "error=200:20",
+            "--sim",
+            &format!("laser-log={}", log1.display()),
+        ],
+    );
+    assert!(!o.status.success());
+    let e = common::err(&o);
+    let resume = from_line(&e).to_string();
+    let log2 = d.path().join("second.log");
+    let o = common::run(
+        d.path(),
+        &[
+            "send",
+            &micro,
+            "--port",
+            "sim",
+            "--sim",
+            "speedup=10",
+            "--from-line",
+            &resume,
+            "--sim",
+            &format!("laser-log={}", log2.display()),
+        ],
+    );
+    assert!(o.status.success(), "{}", common::err(&o));
+    let (over, windows) = budget_line(&common::out(&o));
+    assert!(
+        over > 0 && over <= windows,
+        "0.003 mm arcs outrun the wire: {over} of {windows}"
+    );
+    let mut log = Vec::new();
+    for p in [&log1, &log2] {
+        for l in std::fs::read_to_string(p).unwrap().lines() {
+            let v: Vec<f64> = l.split_whitespace().map(|w| w.parse().unwrap()).collect();
+            log.push(buoyant::machine::grbl_sim::LaserCut {
+                line: v[0] as u64,
+                from_mm: [v[1], v[2]],
+                to_mm: [v[3], v[4]],
+                s: v[5],
+            });
+        }
+    }
+    let text = std::fs::read_to_string(&micro).unwrap();
+    let missing = uncovered(&cut_segments(&text), &log, 0.0125);
+    assert!(
+        missing.is_empty(),
+        "resume at {resume}: {} uncut\n{e}",
+        missing.len()
+    );
+}

@@ -22,6 +22,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use crate::machine::Machine;
+use crate::machine::budget::{self, BudgetReport};
 use crate::machine::port::Port;
 use crate::machine::stream::modal::{ModalTracker, fmt};
 use crate::{Error, Result};
@@ -465,6 +466,8 @@ pub struct SendOptions {
     pub status_interval: Duration,
     /// Set (e.g. by a Ctrl-C handler) to stop the run safely.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// The wire's baud rate, for the byte-budget check of the report; the machine's when `None`.
+    pub baud: Option<u32>,
 }
 
 impl Default for SendOptions {
@@ -480,6 +483,7 @@ impl Default for SendOptions {
             connect_timeout: Duration::from_secs(3),
             status_interval: Duration::from_millis(200),
             interrupt: None,
+            baud: None,
         }
     }
 }
@@ -526,6 +530,9 @@ pub struct SendReport {
     pub errors: Vec<LineError>,
     /// Warnings (settings overridden by `--force`).
     pub warnings: Vec<String>,
+    /// Windows of 15 moves that need more bytes per second than the wire carries (the planner
+    /// would starve there), of the lines streamed.
+    pub budget: BudgetReport,
 }
 
 /// Why a run stopped early.
@@ -605,6 +612,7 @@ pub fn send(
         warnings,
         ..Default::default()
     };
+    report.budget = program_budget(&program, machine, &info, opts);
     let restore = link.request_buffer_counts(&info, opts, &mut report.warnings);
     let result = check_and_cut(&mut link, &program, &info, opts, &mut report);
     // The status mask goes back to what the owner had, whatever happened (unless the link is gone).
@@ -624,6 +632,29 @@ pub fn send(
         }
         (Err(e), _) => Err(e),
     }
+}
+
+/// The byte budget of the lines to stream, at the wire's baud and the board's rapid rate.
+fn program_budget(
+    program: &Program,
+    machine: &Machine,
+    info: &BoardInfo,
+    opts: &SendOptions,
+) -> BudgetReport {
+    let rapid = [110, 111]
+        .iter()
+        .filter_map(|n| info.settings.get(n).copied())
+        .filter(|v| *v > 0.0)
+        .reduce(f64::min)
+        .unwrap_or(machine.travel_feed_mm_min);
+    let lines: Vec<&str> = program.lines.iter().map(|l| l.text.as_str()).collect();
+    let mut b = budget::overloaded_windows(&lines, opts.baud.unwrap_or(machine.baud), rapid);
+    // Say the window's place as a file line number, as every other message does.
+    b.worst_line = b
+        .worst_line
+        .and_then(|i| program.lines.get(i.checked_sub(1)?))
+        .map(|l| l.number);
+    b
 }
 
 /// The optional check-mode pass, then the cutting run, then the laser-off tail; `report` gets

@@ -230,6 +230,9 @@ fn stream_to(link: &LinkArgs, program: &Program, opts: &SendOptions) -> anyhow::
             stats.starved_s * 1e3,
             stats.starved_percent()
         );
+        if let Some(l) = stats.stopped_at_line {
+            eprintln!("sim: motion stopped in program line {l} (G-code lines received, from 1)");
+        }
         print_report(result?);
     } else {
         let mut port = port::open_serial(&link.port, baud)?;

@@ -142,7 +142,8 @@ pub struct SimStats {
     /// to stop from the running block's feed, so the machine slows for want of blocks, or no block
     /// at all; and the parser waiting for the wire, not in a hold, a dwell or a line that waits
     /// for motion to end (M5, M2, G4 wait by design). Counted only once a later block starts, so
-    /// the job's end is not.
+    /// the job's end is not. Under [`SimPort`] at a speed-up the host's own latency is sped up
+    /// with the machine and shows here too; [`simulate_stream`] has none.
     pub starved_s: f64,
     /// The part of [`SimStats::starved_s`] with no block at all, the machine standing still.
     pub planner_empty_s: f64,

@@ -46,15 +46,37 @@ impl Grbl {
         }
     }
 
-    /// Whether the planner's look-ahead is too short to keep the running block at its feed (the
-    /// distance to stop from it is longer than what is queued), or nothing runs.
-    fn lookahead_short(&self) -> bool {
-        let Some(e) = &self.exec else { return true };
-        let p = e.position_at(self.t);
-        let mut left = (e.block.to[0] - p[0]).hypot(e.block.to[1] - p[1]);
-        left += self.queue.iter().map(Block::len).sum::<f64>();
+    /// Seconds of the time from now to `until` during which the planner's look-ahead (the rest
+    /// of the running block and the queued ones) is shorter than the distance to stop from the
+    /// running block's feed, or nothing runs. The queue does not change before `until` (an
+    /// event), so only the running block's rest shrinks: one crossing at most, found by bisection.
+    fn lookahead_short_s(&self, until: f64) -> f64 {
+        let Some(e) = &self.exec else {
+            return until - self.t;
+        };
+        let queued: f64 = self.queue.iter().map(Block::len).sum();
         let v = e.block.nominal_mm_s;
-        left < v * v / (2.0 * self.setting(120).max(1.0))
+        let need = v * v / (2.0 * self.setting(120).max(1.0));
+        let short = |t: f64| {
+            let p = e.position_at(t);
+            (e.block.to[0] - p[0]).hypot(e.block.to[1] - p[1]) + queued < need
+        };
+        if short(self.t) {
+            return until - self.t;
+        }
+        if !short(until) {
+            return 0.0;
+        }
+        let (mut lo, mut hi) = (self.t, until);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if short(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        until - hi
     }
 
     /// Account for the time from now to `until`: laser at rest, and a planner starved by the
@@ -67,14 +89,11 @@ impl Grbl {
         if self.exec.is_none() && self.laser_on() {
             self.stats.laser_on_at_rest_s += dt;
         }
-        // The parser idle with too little queued: only the wire can bring the next block.
-        let waiting_for_wire = !self.hold
-            && self.pending.is_none()
-            && self.alarm.is_none()
-            && !self.check
-            && self.lookahead_short();
+        // The parser idle: only the wire can bring the next block.
+        let waiting_for_wire =
+            !self.hold && self.pending.is_none() && self.alarm.is_none() && !self.check;
         if self.starve_armed && waiting_for_wire {
-            self.gap_s += dt;
+            self.gap_s += self.lookahead_short_s(until);
             if self.exec.is_none() {
                 self.empty_gap_s += dt;
             }
@@ -359,5 +378,31 @@ mod tests {
             s.program_lines,
             "the unread lines are gone"
         );
+    }
+
+    #[test]
+    fn starvation_is_waiting_for_the_wire_not_dwelling() {
+        // 10 mm at 50 mm/s take 0.25 s, short of look-ahead for the last 1.25 mm (0.05 s); the
+        // next line comes only at 1 s.
+        let mut g = Grbl::new(SimConfig::default());
+        let _ = talk(&mut g, 0.0, "G1 X10 F3000\n", 1.0);
+        assert_eq!(
+            g.stats().starved_s,
+            0.0,
+            "not counted until a block follows"
+        );
+        let _ = talk(&mut g, 1.0, "X20\n", 2.0);
+        let s = g.stats();
+        assert!(s.starved_s > 0.79 && s.starved_s < 0.81, "{s:?}");
+        assert!(
+            s.planner_empty_s > 0.74 && s.planner_empty_s < 0.76,
+            "{s:?}"
+        );
+        assert!(s.motion_s > 1.2 && s.starved_percent() > 50.0, "{s:?}");
+        // A dwell between the moves is a wait by design.
+        let mut g = Grbl::new(SimConfig::default());
+        let _ = talk(&mut g, 0.0, "G1 X10 F3000\nG4 P0.5\nX20\n", 2.0);
+        assert_eq!(g.stats().starved_s, 0.0);
+        assert_eq!(g.stats().blocks_done, 2);
     }
 }

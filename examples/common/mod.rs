@@ -51,3 +51,38 @@ pub fn design_options(
         ..DesignOptions::new(model, out)
     }
 }
+
+/// Run the README's first command (`make tests/data/spot.stl --up 1,0,0 --height 100 --waterline
+/// 40% --time-budget 5`, laser generic-grbl-diode) into `out` through the library.
+pub fn make_readme_sample(out: &Path) {
+    let mesh = mesh("spot");
+    let model = AnalyzeOptions {
+        load: Default::default(),
+        pose: PoseSpec {
+            orientation: Orientation::Up([1.0, 0.0, 0.0]),
+            scale: None,
+            height_mm: Some(100.0),
+        },
+        waterline: Some(Waterline::Fraction(0.40)),
+        fluid_density_g_cm3: 1.0,
+        density_g_cm3: None,
+    };
+    let opts = DesignOptions::new(model, out);
+    let d = buoyant::design::design(&mesh, &opts, &mut buoyant::util::timings::Timings::start())
+        .unwrap();
+    let lo = buoyant::make::MakeOptions {
+        machine: "generic-grbl-diode".into(),
+        layout: buoyant::layout::LayoutOptions {
+            parts: Default::default(),
+            rotation: buoyant::layout::nest::RotationMode::Quarter,
+            part_in_part: true,
+            order: buoyant::layout::nest::NestOrder::Sequential,
+            seed: 1,
+            time_budget: std::time::Duration::from_secs(5),
+        },
+        png_px_per_mm: 2.0,
+        gcode: Default::default(),
+        progress: false,
+    };
+    buoyant::make::write_job(out, &d, &lo).unwrap();
+}

@@ -330,7 +330,8 @@ fn verify(a: VerifyArgs) -> anyhow::Result<ExitCode> {
 fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
     // Check the layout flags before spending time on the design.
     let opts = a.layout.options()?;
-    buoyant::machine::MachineCatalog::new(None).get(&opts.machine)?;
+    let machine = buoyant::machine::MachineCatalog::new(None).get(&opts.machine)?;
+    buoyant::make::check_tolerance(&opts, &machine)?;
     let dir = a.design.out.clone();
     let check = !a.design.no_verify;
     // The verdict comes after the layout, so its Monte Carlo draws one density per sheet.

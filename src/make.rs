@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::design::DesignFile;
 use crate::layout::{self, LayoutOptions};
-use crate::machine::MachineCatalog;
+use crate::machine::{Machine, MachineCatalog};
 use crate::output::png::{OverviewLayer, write_overview_png};
 use crate::profiles::Catalog;
 use crate::util::fsutil::write_atomic;
@@ -53,6 +53,8 @@ pub struct JobSummary {
     pub parts: usize,
     /// Kerf applied to the cut paths (mm).
     pub kerf_mm: f64,
+    /// Path tolerance (mm): every path is within it of the exact one (0: not simplified).
+    pub tolerance_mm: f64,
     /// Laser path length, all passes (mm).
     pub cut_length_mm: f64,
     /// Estimated cutting time of all sheets (s).
@@ -61,6 +63,21 @@ pub struct JobSummary {
     pub nesting_s: f64,
     /// Files written.
     pub files: Vec<String>,
+}
+
+/// The kerf (mm) the cut paths get on `machine`: 0 when it compensates the kerf itself.
+pub fn applied_kerf_mm(machine: &Machine) -> f64 {
+    if machine.compensates_kerf {
+        0.0
+    } else {
+        machine.kerf_mm
+    }
+}
+
+/// Checks the path tolerance of `opts` against the kerf of `machine` (before any slow stage).
+pub fn check_tolerance(opts: &MakeOptions, machine: &Machine) -> Result<()> {
+    let kerf = applied_kerf_mm(machine);
+    layout::parts::check_tolerance(opts.layout.parts.tolerance_mm, kerf, Some(&machine.name))
 }
 
 /// Lay out the design in `dir` (its design.json) and write every output there.
@@ -82,11 +99,8 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
     let machine = MachineCatalog::new(None).get(&opts.machine)?;
     let sheet = catalog.sheet(&design.material)?;
     machine.laser_settings(&sheet)?;
-    let kerf = if machine.compensates_kerf {
-        0.0
-    } else {
-        machine.kerf_mm
-    };
+    let kerf = applied_kerf_mm(&machine);
+    check_tolerance(opts, &machine)?;
     let bed = [machine.bed.width_mm, machine.bed.height_mm];
     let laid = layout::lay_out(design, &opts.layout, sheet.sheet, bed, kerf, &stage)?;
     let job = &laid.job;
@@ -133,6 +147,7 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
         parts_in_holes: report.parts_in_holes,
         parts: laid.pieces.len(),
         kerf_mm: kerf,
+        tolerance_mm: opts.layout.parts.tolerance_mm,
         cut_length_mm: cut,
         estimated_time_s: time,
         nesting_s: report.elapsed_s,
@@ -153,7 +168,7 @@ impl JobSummary {
             .map(|u| format!("{:.0} %", 100.0 * u))
             .collect();
         format!(
-            "  {:<28} {} sheet(s) (lower bound {}), utilisation {}\n  {:<28} {} ({} inside cut-outs), kerf {} mm\n  \
+            "  {:<28} {} sheet(s) (lower bound {}), utilisation {}\n  {:<28} {} ({} inside cut-outs), kerf {} mm, path tolerance {} mm\n  \
              {:<28} {:.2} m, estimated {} on {}\n",
             "sheets",
             self.sheets,
@@ -163,6 +178,7 @@ impl JobSummary {
             self.parts,
             self.parts_in_holes,
             self.kerf_mm,
+            self.tolerance_mm,
             "laser path",
             self.cut_length_mm / 1000.0,
             crate::machine::gcode::format_duration(self.estimated_time_s),

@@ -519,8 +519,10 @@ fn kerf_grows_outlines_and_shrinks_holes_by_half_the_kerf() {
         }
     }
     assert!(holes_seen > 0, "the hollowed layers have cut-outs");
+    // No kerf and no path tolerance: the cut is the outline itself.
     let zero = PartsOptions {
         kerf_mm: 0.0,
+        tolerance_mm: 0.0,
         ..PartsOptions::default()
     };
     let z = parts::build(d, &zero).unwrap();

@@ -353,6 +353,11 @@ pub(crate) struct LayoutArgs {
     /// Time budget of the nesting search (s).
     #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     pub(crate) time_budget: f64,
+    /// Path tolerance (mm): cut, score and engrave paths are simplified to within it of the exact
+    /// ones, with no move shorter than it where that allows; 0 keeps them as computed. At most a
+    /// quarter of the machine's kerf (0.05 mm on a machine that compensates the kerf).
+    #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::layout::parts::DEFAULT_TOLERANCE_MM)]
+    pub(crate) tolerance: f64,
 }
 
 impl LayoutArgs {
@@ -362,6 +367,7 @@ impl LayoutArgs {
             "--time-budget {} must be a number of seconds >= 0",
             self.time_budget
         );
+        buoyant::layout::parts::check_tolerance_value(self.tolerance)?;
         let parts = buoyant::layout::parts::PartsOptions {
             struts: self.struts.parse()?,
             strut_width_mm: self.strut_width,
@@ -380,6 +386,7 @@ impl LayoutArgs {
                 }
                 f => f,
             },
+            tolerance_mm: self.tolerance,
             ..Default::default()
         };
         Ok(buoyant::make::MakeOptions {

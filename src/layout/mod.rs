@@ -87,6 +87,8 @@ pub fn lay_out(
         fit_mm: Some([usable[2] - usable[0], usable[3] - usable[1]]),
         ..opts.parts.clone()
     };
+    // Wrong options would fail every strip try below; say why at once.
+    popts.validate()?;
     // Cut paths already carry half the kerf; keep the profile's margin between neighbouring cuts.
     no.spacing_mm = kerf_mm + sheet.margin_mm;
     no.rotation = opts.rotation;

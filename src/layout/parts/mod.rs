@@ -128,6 +128,10 @@ pub struct PartsOptions {
     /// Length of the strip's free end beyond all wood (mm); at least (and by default) the clearance
     /// max(3, strut width / 2 + 1).
     pub strip_free_mm: Option<f64>,
+    /// Path tolerance (mm): cut, score and engrave paths are simplified to within it of the exact
+    /// ones, with no segment shorter than it where that allows; 0 keeps them as computed. At most
+    /// a quarter of `kerf_mm` ([`max_tolerance_mm`]).
+    pub tolerance_mm: f64,
 }
 
 impl Default for PartsOptions {
@@ -143,12 +147,62 @@ impl Default for PartsOptions {
             fit_mm: None,
             strip_side: None,
             strip_free_mm: None,
+            tolerance_mm: DEFAULT_TOLERANCE_MM,
         }
     }
 }
 
+/// Default path tolerance (mm): well below a kerf, and far above the 0.002 mm chords that stall a
+/// GRBL planner.
+pub const DEFAULT_TOLERANCE_MM: f64 = 0.01;
+
+/// Tolerance cap (mm) when the machine compensates the kerf itself (kerf 0).
+pub const MAX_TOLERANCE_NO_KERF_MM: f64 = 0.05;
+
+/// The largest path tolerance (mm) for a kerf of `kerf_mm`: a quarter of it, or
+/// [`MAX_TOLERANCE_NO_KERF_MM`] for 0 (a machine that compensates the kerf).
+pub fn max_tolerance_mm(kerf_mm: f64) -> f64 {
+    if kerf_mm > 0.0 {
+        0.25 * kerf_mm
+    } else {
+        MAX_TOLERANCE_NO_KERF_MM
+    }
+}
+
+/// Checks a `--tolerance` value on its own: a length in mm >= 0.
+pub fn check_tolerance_value(tolerance_mm: f64) -> Result<()> {
+    if tolerance_mm >= 0.0 && tolerance_mm.is_finite() {
+        return Ok(());
+    }
+    Err(Error::Invalid(format!(
+        "--tolerance {tolerance_mm}: must be a length in mm >= 0 (0 keeps the paths as computed); \
+         the default is {DEFAULT_TOLERANCE_MM}"
+    )))
+}
+
+/// Checks `--tolerance` against the kerf `kerf_mm` of `machine` (named in the message when given):
+/// a length >= 0 and at most [`max_tolerance_mm`].
+pub fn check_tolerance(tolerance_mm: f64, kerf_mm: f64, machine: Option<&str>) -> Result<()> {
+    check_tolerance_value(tolerance_mm)?;
+    let cap = max_tolerance_mm(kerf_mm);
+    if tolerance_mm <= cap {
+        return Ok(());
+    }
+    let of = machine
+        .map(|m| format!(" of machine {m}"))
+        .unwrap_or_default();
+    let why = if kerf_mm > 0.0 {
+        format!("a quarter of the kerf ({kerf_mm} mm){of}")
+    } else {
+        format!("the cap for a machine that compensates the kerf itself (kerf 0){of}")
+    };
+    Err(Error::Invalid(format!(
+        "--tolerance {tolerance_mm}: above {cap} mm, {why}; use --tolerance {cap} or less"
+    )))
+}
+
 impl PartsOptions {
-    /// Checks the widths, kerf and label height.
+    /// Checks the widths, kerf, label height and tolerance.
     pub fn validate(&self) -> Result<()> {
         let positive = |v: f64, flag: &str| {
             if v > 0.0 && v.is_finite() {
@@ -168,7 +222,7 @@ impl PartsOptions {
                 self.kerf_mm
             )));
         }
-        Ok(())
+        check_tolerance(self.tolerance_mm, self.kerf_mm, None)
     }
 }
 

@@ -1,0 +1,254 @@
+//! Path quality of the job (issue 14): on the README sample, no G-code move shorter than the path
+//! tolerance except where its whole contour is that short, no zero-length move, and the simplified
+//! contours within the tolerance of the exact ones (an independent Hausdorff distance).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use buoyant::design::DesignFile;
+use buoyant::layout::job::Polyline;
+use buoyant::layout::parts::{self, PartsOptions};
+use common::{err, run_here as run, seg_dist};
+
+/// The default path tolerance (mm).
+const TOL: f64 = 0.01;
+
+/// The README sample made once with fast layout flags: (its folder, its design).
+fn sample() -> &'static (tempfile::TempDir, PathBuf, DesignFile) {
+    static S: OnceLock<(tempfile::TempDir, PathBuf, DesignFile)> = OnceLock::new();
+    S.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("spot-job");
+        let spot = common::data("spot.stl");
+        let o = run(&[
+            "make",
+            spot.to_str().unwrap(),
+            "--up",
+            "1,0,0",
+            "--height",
+            "100",
+            "--waterline",
+            "40%",
+            "--strip-side",
+            "0",
+            "--time-budget",
+            "0",
+            "--no-verify",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "make failed: {}", err(&o));
+        let d = buoyant::verify::read_design(&out).unwrap();
+        (dir, out, d)
+    })
+}
+
+/// The `G1` runs of a G-code file: every maximal sequence of cutting moves between travels, as
+/// the points visited (start included), parsed here from the text.
+fn cut_runs(text: &str) -> Vec<Vec<[f64; 2]>> {
+    let (mut pos, mut runs) = ([0.0f64; 2], Vec::new());
+    let mut run: Vec<[f64; 2]> = Vec::new();
+    for line in text.lines() {
+        let words: Vec<&str> = line
+            .split(';')
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .collect();
+        let Some(&g) = words.first() else { continue };
+        if g != "G0" && g != "G1" {
+            continue;
+        }
+        let mut to = pos;
+        for w in &words[1..] {
+            let (axis, v) = w.split_at(1);
+            match axis {
+                "X" => to[0] = v.parse().unwrap(),
+                "Y" => to[1] = v.parse().unwrap(),
+                _ => {}
+            }
+        }
+        if g == "G1" {
+            if run.is_empty() {
+                run.push(pos);
+            }
+            run.push(to);
+        } else if !run.is_empty() {
+            runs.push(std::mem::take(&mut run));
+        }
+        pos = to;
+    }
+    if !run.is_empty() {
+        runs.push(run);
+    }
+    runs
+}
+
+fn len(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (b[0] - a[0]).hypot(b[1] - a[1])
+}
+
+#[test]
+fn no_gcode_move_is_shorter_than_the_tolerance_nor_zero() {
+    let (_, out, _) = sample();
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["tolerance_mm"].as_f64(), Some(TOL));
+    let mut files: Vec<PathBuf> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "gcode"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty());
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        let (mut moves, mut short, mut tiny_contours) = (0, 0, 0);
+        for r in cut_runs(&text) {
+            // The run's extent: a contour (all its passes) that is itself shorter than the
+            // tolerance fits in a box of that diagonal.
+            let xs = r.iter().map(|p| p[0]);
+            let ys = r.iter().map(|p| p[1]);
+            let w = xs.clone().fold(f64::MIN, f64::max) - xs.fold(f64::MAX, f64::min);
+            let h = ys.clone().fold(f64::MIN, f64::max) - ys.fold(f64::MAX, f64::min);
+            let whole_is_short = w.hypot(h) < TOL + 0.003;
+            tiny_contours += usize::from(whole_is_short);
+            for s in r.windows(2) {
+                moves += 1;
+                let l = len(s[0], s[1]);
+                assert!(l > 0.0, "{}: zero-length G1 to {:?}", f.display(), s[1]);
+                if l < TOL && !whole_is_short {
+                    short += 1;
+                    eprintln!("{}: G1 of {l:.4} mm to {:?}", f.display(), s[1]);
+                }
+            }
+        }
+        println!(
+            "{}: {moves} G1 moves, {short} shorter than {TOL} mm, {tiny_contours} contours that short",
+            f.display()
+        );
+        assert_eq!(
+            short,
+            0,
+            "{}: moves shorter than the tolerance",
+            f.display()
+        );
+    }
+}
+
+/// Distance (mm) from `p` to the polyline `q`.
+fn to_line(p: [f64; 2], q: &[[f64; 2]], closed: bool) -> f64 {
+    let n = q.len();
+    let mut d = len(p, q[0]);
+    for i in 0..if closed { n } else { n - 1 } {
+        d = d.min(seg_dist(p, q[i], q[(i + 1) % n]));
+    }
+    d
+}
+
+/// Hausdorff distance (mm) of two polylines: the worst of the vertices and of 3 points inside
+/// every segment of each, measured to the other.
+fn hausdorff(a: &[[f64; 2]], b: &[[f64; 2]], closed: bool) -> f64 {
+    let one_way = |x: &[[f64; 2]], y: &[[f64; 2]]| {
+        let n = x.len();
+        let mut worst = to_line(x[n - 1], y, closed);
+        for i in 0..if closed { n } else { n - 1 } {
+            let (p, q) = (x[i], x[(i + 1) % n]);
+            for s in [0.0, 0.25, 0.5, 0.75] {
+                let r = [p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1])];
+                worst = worst.max(to_line(r, y, closed));
+            }
+        }
+        worst
+    };
+    one_way(a, b).max(one_way(b, a))
+}
+
+/// Strokes of positive length (the simplifier drops the others).
+fn strokes(ls: &[Polyline]) -> Vec<&Polyline> {
+    ls.iter().filter(|l| l.length_mm() > 0.0).collect()
+}
+
+#[test]
+fn simplified_contours_stay_within_the_tolerance_of_the_exact_ones() {
+    let (_, _, d) = sample();
+    let opts = |tolerance_mm| PartsOptions {
+        strip_side: Some(0),
+        tolerance_mm,
+        ..PartsOptions::default()
+    };
+    let exact = parts::build(d, &opts(0.0)).unwrap();
+    let simple = parts::build(d, &opts(TOL)).unwrap();
+    assert_eq!(exact.pieces.len(), simple.pieces.len());
+    let (mut worst, mut before, mut after) = (0.0f64, 0, 0);
+    let mut check = |a: &[[f64; 2]], b: &[[f64; 2]], closed: bool, what: &str| {
+        let h = hausdorff(a, b, closed);
+        assert!(h <= TOL + 1e-9, "{what}: Hausdorff {h} mm > {TOL}");
+        worst = worst.max(h);
+        before += a.len();
+        after += b.len();
+    };
+    for (e, s) in exact.pieces.iter().zip(&simple.pieces) {
+        assert_eq!(e.id, s.id);
+        let id = &e.id;
+        check(&e.cut.outer, &s.cut.outer, true, &format!("{id} outer cut"));
+        assert_eq!(e.cut.holes.len(), s.cut.holes.len(), "{id} holes");
+        for (k, (a, b)) in e.cut.holes.iter().zip(&s.cut.holes).enumerate() {
+            check(a, b, true, &format!("{id} hole {k}"));
+        }
+        for (what, x, y) in [
+            ("score", &e.score, &s.score),
+            ("engrave", &e.engrave, &s.engrave),
+        ] {
+            let (x, y) = (strokes(x), strokes(y));
+            assert_eq!(x.len(), y.len(), "{id} {what} strokes");
+            for (k, (a, b)) in x.iter().zip(&y).enumerate() {
+                assert_eq!(a.closed, b.closed);
+                check(&a.points, &b.points, a.closed, &format!("{id} {what} {k}"));
+            }
+        }
+    }
+    println!(
+        "{} pieces: {before} vertices exact, {after} simplified, worst Hausdorff {worst:.5} mm",
+        exact.pieces.len()
+    );
+    assert!(after * 2 < before, "{after} of {before} vertices left");
+}
+
+#[test]
+fn a_tolerance_out_of_range_is_refused_with_the_fix() {
+    let (_, out, _) = sample();
+    let dir: &Path = out;
+    for (v, want) in [
+        ("-0.01", "must be a length in mm >= 0"),
+        ("NaN", "must be a length in mm >= 0"),
+        (
+            "0.05",
+            "above 0.0375 mm, a quarter of the kerf (0.15 mm) of machine generic-grbl-diode",
+        ),
+    ] {
+        let o = run(&["layout", dir.to_str().unwrap(), "--tolerance", v]);
+        assert!(!o.status.success(), "--tolerance {v} accepted");
+        let e = err(&o);
+        assert!(e.contains(&format!("--tolerance {v}:")), "{e}");
+        assert!(e.contains(want), "--tolerance {v}: {e}");
+    }
+    // `make` refuses before the design stage.
+    let o = run(&[
+        "make",
+        common::data("spot.stl").to_str().unwrap(),
+        "--tolerance",
+        "0.05",
+        "--out",
+        dir.join("never").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        err(&o).contains("use --tolerance 0.0375 or less"),
+        "{}",
+        err(&o)
+    );
+    assert!(!dir.join("never").exists());
+}

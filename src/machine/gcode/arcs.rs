@@ -6,7 +6,8 @@
 //! every chord lies within the half tolerance of the circle, every piece of arc lies within it of
 //! its chord (checked at a quarter, half and three quarters of the piece), the vertices turn one way
 //! by less than a quarter turn each, and GRBL would read the same sweep from the rounded numbers.
-//! Runs whose chord already holds every vertex are straight and stay `G1`.
+//! Runs whose chord already holds every vertex are straight and stay `G1`. (GRBL then cuts each
+//! arc into chords within its own `$12`, 0.002 mm by default, on top of this tolerance.)
 
 use crate::machine::motion::arc_sweep_rad;
 

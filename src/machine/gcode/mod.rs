@@ -17,7 +17,7 @@
 
 pub mod arcs;
 mod emit;
-pub mod plan;
+mod plan;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -238,4 +238,24 @@ mod tests {
         .unwrap();
         assert!(!q.drop_vertex(1));
     }
+
+    #[test]
+    fn backward_passes_run_arcs_the_other_way_round_the_same_centre() {
+        // Half of a 2 mm circle, counter-clockwise, as an open path.
+        let pts: Vec<[f64; 2]> = (0..=32)
+            .map(|k| {
+                let a = std::f64::consts::PI * k as f64 / 32.0;
+                [10.0 + 2.0 * a.cos(), 10.0 + 2.0 * a.sin()]
+            })
+            .collect();
+        let p = PathPlan::new(&pts, false, pass(), 0.01, true).unwrap();
+        let fwd = p.steps(true);
+        let back = p.steps(false);
+        assert_eq!(fwd.len(), back.len());
+        assert_eq!(back.last().unwrap().to, 0);
+        let (c, cw) = fwd[0].arc.unwrap();
+        assert!(!cw && (c[0] - 10.0).abs() < 0.002 && (c[1] - 10.0).abs() < 0.002);
+        let (cb, cwb) = back.last().unwrap().arc.unwrap();
+        assert_eq!((cb, cwb), (c, true));
+    }
 }

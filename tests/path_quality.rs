@@ -252,3 +252,109 @@ fn a_tolerance_out_of_range_is_refused_with_the_fix() {
     );
     assert!(!dir.join("never").exists());
 }
+
+/// Every `.gcode` of `dir`, sorted, with its text.
+fn gcode_files(dir: &Path) -> Vec<(PathBuf, String)> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "gcode"))
+        .collect();
+    v.sort();
+    v.into_iter()
+        .map(|p| {
+            let t = std::fs::read_to_string(&p).unwrap();
+            (p, t)
+        })
+        .collect()
+}
+
+#[test]
+fn the_sample_sheets_keep_the_planner_fed_at_115200_baud() {
+    use buoyant::machine::gcode::GcodeOptions;
+    let (_, out, d) = sample();
+    let machine = buoyant::machine::MachineCatalog::new(None)
+        .get("generic-grbl-diode")
+        .unwrap();
+    assert_eq!(machine.baud, 115_200);
+    // Before: the paths as computed and no byte budget, as the writer was before issue 14.
+    let before = tempfile::tempdir().unwrap();
+    let mut opts = buoyant::make::MakeOptions {
+        machine: machine.name.clone(),
+        layout: buoyant::layout::LayoutOptions {
+            parts: PartsOptions {
+                strip_side: Some(0),
+                tolerance_mm: 0.0,
+                ..PartsOptions::default()
+            },
+            rotation: buoyant::layout::nest::RotationMode::Quarter,
+            part_in_part: true,
+            order: buoyant::layout::nest::NestOrder::Sequential,
+            seed: 1,
+            time_budget: std::time::Duration::ZERO,
+        },
+        png_px_per_mm: 0.5,
+        gcode: GcodeOptions {
+            tolerance_mm: 0.0,
+            keep_budget: false,
+            ..GcodeOptions::default()
+        },
+        progress: false,
+    };
+    buoyant::make::write_job(before.path(), d, &opts).unwrap();
+    opts.layout.parts.tolerance_mm = TOL;
+    let old = gcode_files(before.path());
+    let new = gcode_files(out);
+    assert!(!new.is_empty());
+    starvation(&machine, &old, &new);
+    // The CO2 profile cuts at 600 and engraves at 6000 mm/min: the same jobs written for it (on
+    // a bed the sheets fit).
+    let mut k40 = buoyant::machine::MachineCatalog::new(None)
+        .get("k40-grbl")
+        .unwrap();
+    k40.bed = machine.bed.clone();
+    let catalog = buoyant::profiles::Catalog::new(None);
+    let rewrite = |dir: &Path, g: &GcodeOptions| -> Vec<(PathBuf, String)> {
+        let job = buoyant::machine::gcode::read_job_json(&dir.join("job.json")).unwrap();
+        buoyant::machine::gcode::write_job_with(&job, &k40, &catalog, g)
+            .unwrap()
+            .into_iter()
+            .map(|s| (dir.join(format!("k40-sheet-{}", s.sheet_index)), s.text))
+            .collect()
+    };
+    let old = rewrite(before.path(), &opts.gcode);
+    let new = rewrite(out, &GcodeOptions::default());
+    starvation(&k40, &old, &new);
+}
+
+/// Stream each sheet of `old` and `new` to the simulated GRBL of `machine` (ideal host, real motion):
+/// print the starved time, and require under 1 % of the run and no move under a step for `new`.
+fn starvation(
+    machine: &buoyant::machine::Machine,
+    old: &[(PathBuf, String)],
+    new: &[(PathBuf, String)],
+) {
+    use buoyant::machine::grbl_sim::{SimConfig, simulate_stream};
+    for (tag, files) in [("before", old), ("after", new)] {
+        for (p, text) in files {
+            let run = simulate_stream(SimConfig::for_machine(machine), text);
+            let s = &run.stats;
+            assert_eq!(s.errors, 0, "{}", p.display());
+            let pct = 100.0 * s.starved_s / s.motion_s.max(1e-9);
+            println!(
+                "{} {tag} {}: {} lines, {} bytes, run {:.0} s, starved {:.1} ms = {pct:.4} %, {} moves under a step",
+                machine.name,
+                p.file_name().unwrap().to_string_lossy(),
+                run.lines,
+                run.bytes,
+                s.motion_s,
+                s.starved_s * 1e3,
+                s.zero_step_moves
+            );
+            if tag == "after" {
+                assert!(pct < 1.0, "{}: starved {pct} % of the run", p.display());
+                assert_eq!(s.zero_step_moves, 0, "{}", p.display());
+            }
+        }
+    }
+}

@@ -312,7 +312,7 @@ fn the_sample_sheets_keep_the_planner_fed_at_115200_baud() {
     let mut k40 = buoyant::machine::MachineCatalog::new(None)
         .get("k40-grbl")
         .unwrap();
-    k40.bed = machine.bed.clone();
+    k40.bed = machine.bed;
     let catalog = buoyant::profiles::Catalog::new(None);
     let rewrite = |dir: &Path, g: &GcodeOptions| -> Vec<(PathBuf, String)> {
         let job = buoyant::machine::gcode::read_job_json(&dir.join("job.json")).unwrap();

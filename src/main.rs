@@ -50,14 +50,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             machines,
             profiles,
             arcs,
-        } => write_gcode(
-            &job,
-            &machine,
-            &out,
-            machines,
-            profiles,
-            &arcs.gcode_options(),
-        ),
+            tolerance,
+        } => {
+            buoyant::layout::parts::check_tolerance_value(tolerance)?;
+            let opts = gcode::GcodeOptions {
+                tolerance_mm: tolerance,
+                ..arcs.gcode_options()
+            };
+            write_gcode(&job, &machine, &out, machines, profiles, &opts)
+        }
         Command::Send {
             file,
             link,

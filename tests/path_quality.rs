@@ -185,7 +185,12 @@ fn simplified_contours_stay_within_the_tolerance_of_the_exact_ones() {
     let (mut worst, mut before, mut after) = (0.0f64, 0, 0);
     let mut check = |a: &[[f64; 2]], b: &[[f64; 2]], closed: bool, what: &str| {
         let h = hausdorff(a, b, closed);
-        assert!(h <= TOL + 1e-9, "{what}: Hausdorff {h} mm > {TOL}");
+        // The layout keeps half the tolerance; the G-code writer's merges and arcs the other half.
+        assert!(
+            h <= 0.5 * TOL + 1e-9,
+            "{what}: Hausdorff {h} mm > {}",
+            0.5 * TOL
+        );
         worst = worst.max(h);
         before += a.len();
         after += b.len();
@@ -279,7 +284,7 @@ fn the_sample_sheets_keep_the_planner_fed_at_115200_baud() {
     assert_eq!(machine.baud, 115_200);
     // Before: the paths as computed and no byte budget, as the writer was before issue 14.
     let before = tempfile::tempdir().unwrap();
-    let mut opts = buoyant::make::MakeOptions {
+    let opts = buoyant::make::MakeOptions {
         machine: machine.name.clone(),
         layout: buoyant::layout::LayoutOptions {
             parts: PartsOptions {
@@ -302,7 +307,6 @@ fn the_sample_sheets_keep_the_planner_fed_at_115200_baud() {
         progress: false,
     };
     buoyant::make::write_job(before.path(), d, &opts).unwrap();
-    opts.layout.parts.tolerance_mm = TOL;
     let old = gcode_files(before.path());
     let new = gcode_files(out);
     assert!(!new.is_empty());

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use buoyant::machine::MachineCatalog;
 use buoyant::machine::grbl_sim::{SimConfig, SimPort};
 use buoyant::machine::port::Port;
-use buoyant::machine::stream::{Program, SendOptions, send};
+use buoyant::machine::stream::{OnError, Program, SendOptions, send};
 
 fn machine() -> buoyant::machine::Machine {
     MachineCatalog::new(None).get("generic-grbl-diode").unwrap()
@@ -53,7 +53,7 @@ fn a_status_mask_without_planner_counts_is_set_for_the_run_and_put_back() {
     let e = send(&mut port, &program, &m, &SendOptions::default())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("--from-line 4"), "{e}");
+    assert!(from_line(&e) <= 4, "{e}");
     let settings = ask(&mut port, "$$\n", Duration::from_millis(300));
     assert!(settings.contains("$10=1\r\n"), "{settings}");
 
@@ -175,8 +175,28 @@ fn from_line(msg: &str) -> usize {
 /// any), resume from the printed line on a fresh simulator, and check that the two laser logs
 /// together cut every segment of the file.
 fn stop_and_resume(stop: impl Fn(&mut SimConfig), interrupt_after: Option<f64>, what: &str) {
+    stop_and_resume_text(
+        &micro_segment_program(6),
+        stop,
+        interrupt_after,
+        OnError::Stop,
+        what,
+    );
+}
+
+/// [`stop_and_resume`] on the G-code `text`, with `on_error` for the first run.
+fn stop_and_resume_text(
+    text: &str,
+    stop: impl Fn(&mut SimConfig),
+    interrupt_after: Option<f64>,
+    on_error: OnError,
+    what: &str,
+) {
     let m = machine();
-    let text = micro_segment_program(6);
+    let text = text.to_string();
+    let mut probe = SimConfig::default();
+    stop(&mut probe);
+    let rejected = probe.faults.error_at_line.map(|(l, _)| l);
     let program = Program::parse(&text);
     let mut cfg = SimConfig::for_machine(&m);
     cfg.speedup = 10.0;
@@ -192,6 +212,7 @@ fn stop_and_resume(stop: impl Fn(&mut SimConfig), interrupt_after: Option<f64>, 
     }
     let opts = SendOptions {
         interrupt: Some(flag),
+        on_error,
         ..SendOptions::default()
     };
     let e = send(&mut port, &program, &m, &opts)
@@ -199,6 +220,7 @@ fn stop_and_resume(stop: impl Fn(&mut SimConfig), interrupt_after: Option<f64>, 
         .to_string();
     let stats = port.finish(600.0);
     let first_log = port.sim().lock().unwrap().laser_log().to_vec();
+
     let resume = from_line(&e);
     // The resume line is no later than the line GRBL was running when it stopped.
     if let Some(k) = stats.stopped_at_line {
@@ -221,7 +243,18 @@ fn stop_and_resume(stop: impl Fn(&mut SimConfig), interrupt_after: Option<f64>, 
     let mut log = first_log;
     log.extend_from_slice(port.sim().lock().unwrap().laser_log());
 
-    let segments = cut_segments(&text);
+    // With --on-error continue a rejected line is reported and never runs: it is not to be cut.
+    let skip = match (on_error, rejected) {
+        (OnError::Continue, Some(k)) => Some(program.lines[k as usize - 1].number),
+        _ => None,
+    };
+    let ran: String = text
+        .lines()
+        .enumerate()
+        .filter(|(i, _)| skip != Some(i + 1))
+        .map(|(_, l)| format!("{l}\n"))
+        .collect();
+    let segments = cut_segments(&ran);
     // One step at 80 steps/mm: GRBL cuts to the nearest step.
     let missing = uncovered(&segments, &log, 0.0125);
     assert!(
@@ -359,5 +392,39 @@ fn the_binary_reports_the_wire_budget_and_resumes_from_its_hint() {
         missing.is_empty(),
         "resume at {resume}: {} uncut\n{e}",
         missing.len()
+    );
+}
+
+/// Half-millimetre zig-zag moves at 600 mm/min: every line makes a planner block, so the planner
+/// is full when GRBL rejects a line and goes on planning the ones after it.
+fn long_move_program(n: usize) -> String {
+    let mut t = String::from("G21 G90 G17 G94\nM5 S0\nM4 S0\nG0 X10 Y10\nG1 X10.5 Y10 F600 S800\n");
+    for i in 0..n {
+        let x = 10.5 + 0.5 * (i + 1) as f64;
+        let y = if i % 2 == 0 { 10.2 } else { 10.0 };
+        t += &format!("G1 X{x:.3} Y{y:.3}\n");
+    }
+    t + "M5 S0\nG0 X0 Y0\nM2\n"
+}
+
+#[test]
+fn a_rejected_line_among_queued_blocks_is_not_counted_as_one() {
+    let text = long_move_program(300);
+    for line in [100, 180] {
+        stop_and_resume_text(
+            &text,
+            |c| c.faults.error_at_line = Some((line, 20)),
+            None,
+            OnError::Stop,
+            &format!("long moves, error at line {line}"),
+        );
+    }
+    // Errors passed over with --on-error continue, then Ctrl-C: the rejected line is in the walk.
+    stop_and_resume_text(
+        &text,
+        |c| c.faults.error_at_line = Some((60, 20)),
+        Some(1.2),
+        OnError::Continue,
+        "long moves, error at line 60 continued, then Ctrl-C",
     );
 }

@@ -46,6 +46,10 @@ pub(crate) enum Command {
         profiles: Option<PathBuf>,
         #[command(flatten)]
         arcs: ArcsArgs,
+        /// Path tolerance (mm) of the job: the writer's merges and arcs keep the cut within half
+        /// of it of the job's paths (the layout used the other half); 0 writes them as they are.
+        #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::layout::parts::DEFAULT_TOLERANCE_MM)]
+        tolerance: f64,
     },
     /// Stream a G-code file to a GRBL laser (or the simulator with `--port sim`).
     Send {

@@ -82,25 +82,32 @@ impl Builder<'_> {
     }
 }
 
+/// The share of `--tolerance` the layout stage uses; the G-code writer's merges and arcs keep the
+/// cut within the other half of the job's paths, so the cut stays within the whole tolerance of
+/// the exact paths.
+pub const LAYOUT_SHARE: f64 = 0.5;
+
 /// `p` grown by `d` mm (outer ring out, holes in) with round joins, on `grid`, then simplified
 /// to `tol_mm` ([`simplify`]); `p` itself, simplified, for d = 0. `tol_mm = 0` is the unsimplified
 /// offset with joins of step [`geom2d::ROUND_JOIN_STEP_RAD`].
 ///
-/// Why the result stays within `tol_mm` of that exact-join contour (Hausdorff distance): both
+/// Why the result stays within half of `tol_mm` ([`LAYOUT_SHARE`], written `h` below) of that
+/// exact-join contour (Hausdorff distance): both
 /// offsets share their straight edges and differ only on the joins, where each is a chain of
 /// chords with its vertices on the same arc of radius `d`; a chord of angle `s` stays within its
 /// sagitta `d (1 - cos(s / 2))` of the arc, so the two joins are within the sum of both sagittas
 /// of each other, plus the snap of each vertex to the grid (under one grid step each). The join
-/// step of [`join_step_rad`] keeps the coarse sagitta at most `tol_mm / 4`, and the simplifier
-/// gets only what is left ([`cut_deviation_mm`], about three quarters of `tol_mm`): the sum stays
-/// within `tol_mm` (checked on the README sample by tests/path_quality.rs). Segments shorter than
+/// step of [`join_step_rad`] keeps the coarse sagitta at most `h / 4`, and the simplifier
+/// gets only what is left ([`cut_deviation_mm`], about three quarters of `h`): the sum stays
+/// within `h` (checked on the README sample by tests/path_quality.rs). Segments shorter than
 /// `tol_mm + GCODE_ROUNDING_MM` go wherever that budget allows.
 fn outset(grid: &Grid, p: &Polygon, d: f64, tol_mm: f64) -> Result<Polygon> {
     use i_overlay::mesh::float::outline::offset::OutlineOffset;
     use i_overlay::mesh::float::style::{LineJoin, OutlineStyle};
-    let step = join_step_rad(tol_mm, d);
+    let share = LAYOUT_SHARE * tol_mm;
+    let step = join_step_rad(share, d);
     let tol = Tolerance {
-        deviation_mm: cut_deviation_mm(grid, tol_mm, d, step),
+        deviation_mm: cut_deviation_mm(grid, share, d, step),
         min_segment_mm: tol_mm + GCODE_ROUNDING_MM,
     };
     if d <= 0.0 {
@@ -163,16 +170,21 @@ fn simplify_polygon(p: &Polygon, tol: Tolerance) -> Polygon {
     }
 }
 
-/// Score or engrave strokes simplified to `tol_mm`; strokes that shrink to one point (zero
-/// length) are dropped. `tol_mm = 0` keeps them as they are.
+/// Score or engrave strokes simplified to the layout's share of `tol_mm`, with no segment shorter
+/// than `tol_mm` where that share allows; strokes that shrink to one point (zero length) are
+/// dropped. `tol_mm = 0` keeps them as they are.
 fn simplify_lines(lines: Vec<Polyline>, tol_mm: f64) -> Vec<Polyline> {
     if tol_mm.is_nan() || tol_mm <= 0.0 {
         return lines;
     }
+    let tol = Tolerance {
+        deviation_mm: LAYOUT_SHARE * tol_mm,
+        min_segment_mm: tol_mm + GCODE_ROUNDING_MM,
+    };
     lines
         .into_iter()
         .filter_map(|l| {
-            let points = simplify::simplify(&l.points, l.closed, tol_mm).points;
+            let points = simplify::simplify_with(&l.points, l.closed, tol).points;
             (points.len() >= 2).then_some(Polyline {
                 points,
                 closed: l.closed,

@@ -150,24 +150,27 @@ impl Grbl {
         }
     }
 
-    /// Queue the waiting line's blocks while the planner has room; its reply goes out with the
-    /// last one (an arc's `ok` waits for its last chord). Returns whether the line is done.
+    /// Queue the waiting line's blocks while the planner has room; its reply goes out as soon as
+    /// the last one is queued, even if that filled the planner (GRBL answers right after
+    /// `plan_buffer_line`; an arc's `ok` waits for its last chord). Returns whether the line is done.
     fn queue_pending_blocks(&mut self) -> bool {
         loop {
-            if self.planner_full() {
-                return false;
-            }
             let Some(Pending::Room(blocks, reply)) = &mut self.pending else {
                 return true;
             };
-            match blocks.pop_front() {
-                Some(b) => self.queue.push_back(b),
-                None => {
-                    let r = *reply;
-                    self.pending = None;
-                    self.send_reply(r);
-                    return true;
-                }
+            if blocks.is_empty() {
+                let r = *reply;
+                self.pending = None;
+                self.send_reply(r);
+                return true;
+            }
+            if self.planner_full() {
+                return false;
+            }
+            if let Some(Pending::Room(blocks, _)) = &mut self.pending
+                && let Some(b) = blocks.pop_front()
+            {
+                self.queue.push_back(b);
             }
         }
     }

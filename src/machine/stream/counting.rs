@@ -41,6 +41,7 @@ impl<'p> Run<'p> {
             acked: 0,
             settings: info.settings.clone(),
             error_index: None,
+            rejected: vec![false; program.lines.len()],
             last_ack_at: now,
             last_status: None,
             last_poll: now - opts.status_interval,
@@ -174,6 +175,7 @@ impl Run<'_> {
         let number = self.lines[i].number;
         self.bar.inc(1);
         if let Reply::Error(code) = reply {
+            self.rejected[i] = true;
             let e = LineError {
                 line: number,
                 text: self.lines[i].text.clone(),

@@ -577,6 +577,8 @@ struct Run<'p> {
     settings: BTreeMap<u16, f64>,
     /// The line GRBL rejected, which stopped the run: it never ran, so resuming starts no later.
     error_index: Option<usize>,
+    /// Lines GRBL answered with `error:N` (by index): they made no planner block.
+    rejected: Vec<bool>,
     last_ack_at: Instant,
     last_status: Option<(Instant, Status)>,
     last_poll: Instant,

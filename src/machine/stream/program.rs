@@ -55,7 +55,13 @@ impl Program {
         if m.coolant != 9 {
             pre.push(format!("M{}", m.coolant));
         }
-        if m.spindle != 5 {
+        // In laser mode an S change on a line without motion takes effect at once: M3 (constant
+        // power) would burn at rest at the resume point. So M3 comes back at S0 and its power
+        // rides on the first cutting move.
+        let m3_power = (m.spindle == 3 && m.s > 0.0).then(|| fmt(m.s));
+        if m3_power.is_some() {
+            pre.push("M3S0".to_string());
+        } else if m.spindle != 5 {
             pre.push(format!("M{}S{}", m.spindle, fmt(m.s)));
         } else if m.s > 0.0 {
             pre.push(format!("S{}", fmt(m.s)));
@@ -76,7 +82,23 @@ impl Program {
             .into_iter()
             .map(|text| ProgramLine { number: 0, text })
             .collect();
-        lines.extend(self.lines.iter().filter(|l| l.number >= from).cloned());
+        let mut after = m.clone();
+        let mut power = m3_power;
+        for l in self.lines.iter().filter(|l| l.number >= from) {
+            let mut l = l.clone();
+            after.apply(&l.text);
+            let moves = ModalTracker::words(&l.text)
+                .iter()
+                .any(|&(c, _)| c == 'X' || c == 'Y');
+            if moves
+                && !after.rapid
+                && let Some(s) = power.take()
+                && !l.text.to_ascii_uppercase().contains('S')
+            {
+                l.text += &format!("S{s}");
+            }
+            lines.push(l);
+        }
         Ok(Program { lines })
     }
 }
@@ -115,5 +137,13 @@ mod tests {
         );
         assert_eq!(r.lines[pre.len()].number, 6);
         assert!(p.resume_from(99).is_err());
+        // Constant power comes back at S0; the power rides on the first cutting move.
+        let p =
+            Program::parse("G21\nM3 S0\nG0 X10 Y10\nG1 X20 F250 S800\nG0 X30\nG1 X40\nG1 X50\n");
+        let r = p.resume_from(5).unwrap();
+        let texts: Vec<&str> = r.lines.iter().map(|l| l.text.as_str()).collect();
+        assert!(texts.contains(&"M3S0"), "{texts:?}");
+        assert!(!texts.iter().any(|t| t.starts_with("M3S8")), "{texts:?}");
+        assert_eq!(&texts[texts.len() - 3..], ["G0X30", "G1X40S800", "G1X50"]);
     }
 }

@@ -101,7 +101,11 @@ impl Link<'_> {
                         out.status = Some(s);
                         break;
                     }
-                    Some(Reply::Ok | Reply::Error(_)) => out.answers += 1,
+                    Some(Reply::Ok) => out.answers += 1,
+                    Some(Reply::Error(_)) => {
+                        out.errors.push(out.answers);
+                        out.answers += 1;
+                    }
                     _ => {}
                 },
                 Ok(None) => {}
@@ -201,7 +205,13 @@ impl Run<'_> {
         if self.check {
             return msg;
         }
-        let blocks = sure_blocks(self.lines, &self.settings);
+        let mut rejected = self.rejected.clone();
+        for &k in &held.errors {
+            if let Some(&(i, _)) = self.inflight.get(k) {
+                rejected[i] = true;
+            }
+        }
+        let blocks = sure_blocks(self.lines, &rejected, &self.settings);
         let point = resume_point(
             self.lines,
             &blocks,
@@ -240,4 +250,6 @@ pub(super) struct Held {
     status: Option<Status>,
     /// Line answers (`ok` / `error:N`) read before it.
     answers: usize,
+    /// Which of those answers (0-based, in order) were `error:N`.
+    errors: Vec<usize>,
 }

@@ -6,8 +6,9 @@
 //! - with a status report taken once the feed hold had completed, whose `Bf:` field gives the free
 //!   planner blocks, exactly that many blocks (planner size minus free);
 //! - otherwise (alarm, lost link, a reset by the board, no `Bf:` field), every block the planner
-//!   could hold, and then further back over as many lines as GRBL's receive buffer could hold, in
-//!   case the board acknowledged lines it had only buffered.
+//!   could hold plus the stepper's segment buffer (blocks already out of the planner that may not
+//!   have run after an abrupt stop), and then further back over as many lines as GRBL's receive
+//!   buffer could hold, a margin for firmware that answers a line before it is planned.
 //!
 //! Only lines that surely made a block are counted: GRBL drops a move shorter than a step, and a
 //! line that made no block must not be mistaken for one still queued (that was how the old hint
@@ -20,6 +21,11 @@ use std::collections::BTreeMap;
 
 use crate::machine::stream::ProgramLine;
 use crate::machine::stream::modal::ModalTracker;
+
+/// Step segments GRBL's stepper buffer holds beyond the planner (its segment buffer of 6, one
+/// kept free): after an abrupt stop they may belong to blocks already gone from the planner that
+/// never ran.
+const SEGMENT_BLOCKS: u32 = 5;
 
 /// Steps per mm assumed when the board did not report `$100`/`$101` (coarse, so that fewer
 /// moves count as blocks and the resume line only moves earlier).
@@ -46,8 +52,13 @@ pub(super) struct ResumePoint {
 }
 
 /// For every line of `lines`, how many planner blocks it surely made (0 or 1), given the board's
-/// `$100`/`$101` steps per mm in `settings`.
-pub(super) fn sure_blocks(lines: &[ProgramLine], settings: &BTreeMap<u16, f64>) -> Vec<u32> {
+/// `$100`/`$101` steps per mm in `settings`; `rejected[i]` marks a line GRBL answered with
+/// `error:N`: it discarded the whole line, which made no block and changed no mode.
+pub(super) fn sure_blocks(
+    lines: &[ProgramLine],
+    rejected: &[bool],
+    settings: &BTreeMap<u16, f64>,
+) -> Vec<u32> {
     let steps = |n: u16| {
         settings
             .get(&n)
@@ -59,13 +70,21 @@ pub(super) fn sure_blocks(lines: &[ProgramLine], settings: &BTreeMap<u16, f64>) 
     let mut m = ModalTracker::default();
     lines
         .iter()
-        .map(|l| {
+        .enumerate()
+        .map(|(i, l)| {
+            if rejected.get(i).copied().unwrap_or(false) {
+                return 0;
+            }
             let from = m.pos;
             let words = ModalTracker::words(&l.text);
             m.apply(&l.text);
-            let dwell = words.iter().any(|&(c, v)| c == 'G' && v == 4.0);
+            // Dwells and the non-motion commands that take axis words (G10, G28, G30, G92) move
+            // nothing through the planner that can be counted on.
+            let no_motion = words
+                .iter()
+                .any(|&(c, v)| c == 'G' && [4.0, 10.0, 28.0, 30.0, 92.0].contains(&v.trunc()));
             let moved = words.iter().any(|&(c, _)| c == 'X' || c == 'Y');
-            if l.text.starts_with('$') || dwell || !moved || m.arc {
+            if l.text.starts_with('$') || no_motion || !moved || m.arc {
                 return 0;
             }
             let mm = if m.inches { 25.4 } else { 1.0 };
@@ -91,7 +110,7 @@ pub(super) fn resume_point(
     let acked = acked.min(lines.len());
     let need = match queued {
         Queued::Reported(n) => n,
-        Queued::Unknown => planner_blocks,
+        Queued::Unknown => planner_blocks + SEGMENT_BLOCKS,
     };
     // Walk back until `need` blocks are covered: the oldest of them had not completed.
     let mut index = acked;
@@ -101,6 +120,8 @@ pub(super) fn resume_point(
         covered += blocks[index];
     }
     if queued == Queued::Unknown {
+        // A further margin of a receive buffer's worth of lines, for firmware that answers a
+        // line before it is planned.
         let mut bytes = 0;
         while index > 0 && bytes + lines[index - 1].text.len() < rx_limit {
             bytes += lines[index - 1].text.len() + 1;
@@ -119,7 +140,7 @@ pub(super) fn resume_point(
         ),
         Queued::Unknown => format!(
             "GRBL did not report its planner at the stop, so buoyant stepped back over all \
-             {planner_blocks} planner blocks and a full receive buffer"
+             {planner_blocks} planner blocks, {SEGMENT_BLOCKS} step segments and a full receive buffer"
         ),
     };
     Some(ResumePoint {
@@ -144,15 +165,24 @@ mod tests {
             "G21G90\nM4S0\nG0X10Y10\nG1X10.004Y10F600S500\nG1X10.004Y10\nG1X11Y10\nG4P0.5\nS200\n\
              G2X12Y10I0.5J0\nG1X12.02Y10\n",
         );
-        let b = sure_blocks(&p.lines, &settings(80.0));
+        let none = vec![false; p.lines.len()];
+        let b = sure_blocks(&p.lines, &none, &settings(80.0));
         // 0.004 mm is a third of a step at 80 steps/mm; 0.02 mm is 1.6 steps.
         assert_eq!(b, [0, 0, 1, 0, 0, 1, 0, 0, 0, 1]);
         // At 10 steps/mm (unknown settings) 0.02 mm no longer surely makes a block.
-        let b = sure_blocks(&p.lines, &BTreeMap::new());
+        let b = sure_blocks(&p.lines, &none, &BTreeMap::new());
         assert_eq!(b, [0, 0, 1, 0, 0, 1, 0, 0, 0, 0]);
         // Inches scale the move.
         let p = Program::parse("G20\nG1X0.001F10\n");
-        assert_eq!(sure_blocks(&p.lines, &settings(80.0)), [0, 1]);
+        assert_eq!(sure_blocks(&p.lines, &[false; 2], &settings(80.0)), [0, 1]);
+        // A rejected line made no block, and its G91 did not take effect; G92 moves nothing.
+        let p = Program::parse("G0X10\nG91G1X5F100\nG1X10\nG92X0Y0\nG1X1\n");
+        let b = sure_blocks(
+            &p.lines,
+            &[false, true, false, false, false],
+            &settings(80.0),
+        );
+        assert_eq!(b, [1, 0, 0, 0, 1]);
     }
 
     fn numbered(n: usize) -> Vec<ProgramLine> {
@@ -187,11 +217,11 @@ mod tests {
     fn unknown_queue_steps_back_over_the_planner_and_the_receive_buffer() {
         let lines = numbered(60);
         let blocks = vec![1; 60];
-        // 15 blocks back from line 50 is line 36; then lines of 4-5 bytes fill 127 bytes.
+        // 15 + 5 blocks back from line 50 is line 31; then lines of 4-5 bytes fill 127 bytes.
         let r = resume_point(&lines, &blocks, 50, Queued::Unknown, 15, 127).unwrap();
-        let bytes: usize = lines[r.index..35].iter().map(|l| l.text.len() + 1).sum();
+        let bytes: usize = lines[r.index..30].iter().map(|l| l.text.len() + 1).sum();
         assert!(bytes <= 127 && bytes + lines[r.index - 1].text.len() + 1 > 127);
-        assert!(r.from_line < 36);
+        assert!(r.from_line < 31);
     }
 
     #[test]

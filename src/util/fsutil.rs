@@ -1,4 +1,9 @@
 //! File helpers: atomic writes, so a failed run never leaves a half-written output behind.
+//!
+//! Modes (Unix): every written file gets `0666 & !umask`, as a plain `File::create` would (0644
+//! under the usual umask 022), so a second user of a shared shop PC can open the outputs. A file
+//! that is replaced gets that mode too, not the old file's: the outputs are regenerated on every
+//! run and their modes do not depend on what an earlier run (or a `chmod`) left behind.
 
 use std::io::Write;
 use std::path::Path;
@@ -6,18 +11,23 @@ use std::path::Path;
 use crate::{Error, Result};
 
 /// Write `bytes` to `path` atomically: into a temporary file in the same folder, then renamed over
-/// `path`. On any error the previous content of `path` is left intact.
+/// `path`. On any error the previous content of `path` is left intact. The file's mode is
+/// `0666 & !umask` on Unix (see the module doc).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".buoyant-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(dir, e))?;
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".buoyant-").suffix(".tmp");
+    // The temporary file is created with 0600 by default, and the rename keeps that mode. Asking
+    // for 0666 at creation lets the kernel apply the umask (and a folder's default ACL) in the
+    // same open() as `File::create` does: no umask read, no `unsafe`, no window where the
+    // process umask is changed, and nothing to fix after the rename.
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    let mut tmp = builder.tempfile_in(dir).map_err(|e| Error::io(dir, e))?;
     tmp.write_all(bytes).map_err(|e| Error::io(path, e))?;
     tmp.as_file().sync_all().map_err(|e| Error::io(path, e))?;
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
@@ -49,5 +59,23 @@ mod tests {
         std::fs::write(blocked.join("x"), b"x").unwrap();
         assert!(write_atomic(&blocked, b"new").is_err());
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn mode_is_that_of_a_plain_create() {
+        use std::os::unix::fs::PermissionsExt;
+        let d = tempfile::tempdir().unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        // The reference: what `File::create` gives under this process's umask.
+        let plain = d.path().join("plain.txt");
+        std::fs::File::create(&plain).unwrap();
+        let p = d.path().join("out.txt");
+        write_atomic(&p, b"one").unwrap();
+        assert_eq!(mode(&p), mode(&plain));
+        // A replaced file gets the same mode, whatever the old one had.
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(mode(&p), mode(&plain));
     }
 }

@@ -18,6 +18,7 @@ use buoyant::machine::grbl_sim::{SimConfig, SimPort};
 use buoyant::machine::port::{self, Port};
 use buoyant::machine::stream::{self, OnError, Program, Protocol, SendOptions};
 use buoyant::machine::{Machine, MachineCatalog};
+use buoyant::make::{MAKE_STAGES, Progress};
 use buoyant::profiles::Catalog;
 
 use buoyant::mesh::pose::parse_vec3;
@@ -89,7 +90,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } => frame(&input, &link, sheet, power),
         Command::Ports => list_ports(),
         Command::Print(a) => print(a),
-        Command::Design(a) => design(a),
+        Command::Design(a) => design(a, &Progress::new(false, 0)),
         Command::Verify(a) => verify(a),
         Command::Make(a) => make(a),
         Command::Layout(a) => layout(a),
@@ -291,7 +292,8 @@ fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn design(a: DesignArgs) -> anyhow::Result<ExitCode> {
+/// `buoyant design`; its printing goes round `progress` (the bar of `make`, hidden otherwise).
+fn design(a: DesignArgs, progress: &Progress) -> anyhow::Result<ExitCode> {
     let opts = buoyant::design::DesignOptions {
         model: a.pose.model(None)?,
         material: a.material,
@@ -307,14 +309,17 @@ fn design(a: DesignArgs) -> anyhow::Result<ExitCode> {
     };
     let mut t = Timings::start();
     let d = buoyant::design::design(&a.pose.mesh, &opts, &mut t)?;
-    warn(&d.mesh_warnings);
     let summary = d.summary();
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
-        print!("{}", summary.render());
-        println!("  {:<28} {}", "wrote", a.out.join("design.json").display());
-    }
+    progress.suspend(|| -> anyhow::Result<()> {
+        warn(&d.mesh_warnings);
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+        } else {
+            print!("{}", summary.render());
+            println!("  {:<28} {}", "wrote", a.out.join("design.json").display());
+        }
+        Ok(())
+    })?;
     if !a.no_verify {
         let v = buoyant::verify::verify(
             &d,
@@ -360,21 +365,30 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
     buoyant::make::check_tolerance(&opts, &machine)?;
     let dir = a.design.out.clone();
     let check = !a.design.no_verify;
+    let stages = MAKE_STAGES.len() - usize::from(!check);
+    let progress = Progress::new(opts.progress && !a.quiet, stages);
+    progress.stage(MAKE_STAGES[0]);
     // The verdict comes after the layout, so its Monte Carlo draws one density per sheet.
-    design(DesignArgs {
-        no_verify: true,
-        ..a.design
-    })?;
+    design(
+        DesignArgs {
+            no_verify: true,
+            ..a.design
+        },
+        &progress,
+    )?;
     let d = buoyant::verify::read_design(&dir)?;
-    let s = buoyant::make::write_job(&dir, &d, &opts)?;
-    print!("{}", s.render());
-    println!(
-        "  {:<28} {} files in {}",
-        "wrote",
-        s.files.len() + 2,
-        dir.display()
-    );
+    let s = buoyant::make::write_job_with(&dir, &d, &opts, &progress)?;
+    progress.suspend(|| {
+        print!("{}", s.render());
+        println!(
+            "  {:<28} {} files in {}",
+            "wrote",
+            s.files.len() + 2,
+            dir.display()
+        );
+    });
     if check {
+        progress.stage(MAKE_STAGES[5]);
         let v = buoyant::verify::verify_dir(
             &dir,
             &buoyant::verify::VerifyOptions {
@@ -382,13 +396,16 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
                 ..Default::default()
             },
         )?;
+        progress.finish();
         eprintln!("{}", v.verdict());
     }
+    progress.finish();
     Ok(ExitCode::SUCCESS)
 }
 
 fn layout(a: LayoutDirArgs) -> anyhow::Result<ExitCode> {
-    let opts = a.layout.options()?;
+    let mut opts = a.layout.options()?;
+    opts.progress &= !a.quiet;
     let d = buoyant::verify::read_design(&a.dir)?;
     let s = buoyant::make::write_job(&a.dir, &d, &opts)?;
     print!("{}", s.render());

@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressFinish, ProgressStyle};
 use serde::Serialize;
 
 use crate::design::DesignFile;
@@ -82,20 +82,92 @@ pub fn check_tolerance(opts: &MakeOptions, machine: &Machine) -> Result<()> {
     layout::parts::check_tolerance(opts.layout.parts.tolerance_mm, kerf, Some(&machine.name))
 }
 
-/// Lay out the design in `dir` (its design.json) and write every output there.
-pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<JobSummary> {
-    let bar = if opts.progress {
-        ProgressBar::new(6)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg}")
+/// The stages of `buoyant make` on its progress bar, in order (`layout` shows the middle four).
+pub const MAKE_STAGES: [&str; 6] = ["design", "strips", "nesting", "writing", "G-code", "verify"];
+
+/// The progress bar of `make` / `layout`: one tick per stage of [`MAKE_STAGES`] and the sheets
+/// nested so far. It is the hook between the pipeline and the terminal: the library reports
+/// through it, the binary decides whether it is drawn.
+pub struct Progress {
+    bar: ProgressBar,
+}
+
+impl Progress {
+    /// A bar of `stages` ticks on stderr when `show`, else one that draws nothing.
+    pub fn new(show: bool, stages: usize) -> Self {
+        let bar = if show {
+            ProgressBar::new(stages as u64)
+        } else {
+            ProgressBar::hidden()
+        }
+        // A run that fails part-way drops the bar: clear it so the error is the last line.
+        .with_finish(ProgressFinish::AndClear);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {prefix}{msg}",
+            )
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+        );
+        if show {
+            // Nesting runs for seconds without a stage change: keep the clock moving.
+            bar.enable_steady_tick(std::time::Duration::from_millis(120));
+        }
+        Progress { bar }
+    }
+
+    /// Stage `name` starts (the previous one is done).
+    pub fn stage(&self, name: &str) {
+        self.bar.set_message(name.to_string());
+        self.bar.inc(1);
+    }
+
+    /// A detail of the current stage, without a tick.
+    pub fn detail(&self, text: &str) {
+        self.bar.set_message(text.to_string());
+    }
+
+    /// `n` sheets are nested so far: shown in front of every later message.
+    pub fn sheets(&self, n: usize) {
+        self.bar.set_prefix(format!("{n} sheet(s) | "));
+    }
+
+    /// Run `f` (which prints) with the bar taken off the terminal, so lines do not mix with it.
+    pub fn suspend<R>(&self, f: impl FnOnce() -> R) -> R {
+        self.bar.suspend(f)
+    }
+
+    /// Take the bar off the terminal for good.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Lay out the design in `dir` (its design.json) and write every output there, with a progress
+/// bar of its own when `opts.progress`.
+pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<JobSummary> {
+    let progress = Progress::new(opts.progress, 4);
+    let summary = write_job_with(dir, design, opts, &progress);
+    progress.finish();
+    summary
+}
+
+/// [`write_job`] reporting its stages (strips, nesting, writing, G-code) to `progress`.
+pub fn write_job_with(
+    dir: &Path,
+    design: &DesignFile,
+    opts: &MakeOptions,
+    progress: &Progress,
+) -> Result<JobSummary> {
+    // The layout names its stages as they start: parts (where the strip sides are packed and
+    // compared, the longest part) and nesting tick; its last one (the job) is quick.
+    let calls = std::cell::Cell::new(0usize);
     let stage = |m: &str| {
-        bar.set_message(m.to_string());
-        bar.inc(1);
+        let labels = [MAKE_STAGES[1], MAKE_STAGES[2]];
+        match labels.get(calls.get()) {
+            Some(l) => progress.stage(&format!("{l}: {m}")),
+            None => progress.detail(m),
+        }
+        calls.set(calls.get() + 1);
     };
     let catalog = Catalog::new(None);
     let machine = MachineCatalog::new(None).get(&opts.machine)?;
@@ -106,12 +178,14 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
     let bed = [machine.bed.width_mm, machine.bed.height_mm];
     let laid = layout::lay_out(design, &opts.layout, sheet.sheet, bed, kerf, &stage)?;
     let job = &laid.job;
+    // The nester reports when it returns; a per-sheet count would need a hook inside it.
+    progress.sheets(laid.report.sheets_used);
     let mut files: Vec<PathBuf> = Vec::new();
     let job_json = dir.join("job.json");
     let text = serde_json::to_string(job).map_err(|e| Error::Invalid(e.to_string()))?;
     write_atomic(&job_json, text.as_bytes())?;
     files.push(job_json);
-    stage("SVG, DXF and PNG per sheet");
+    progress.stage("writing: SVG, DXF and PNG per sheet");
     files.extend(crate::output::write_sheet_outputs(
         dir,
         job,
@@ -129,7 +203,7 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
     let ov = dir.join(format!("{}-layers.png", design.name));
     write_overview_png(&ov, &overview, (opts.png_px_per_mm / 2.0).max(0.5))?;
     files.push(ov);
-    stage("G-code per sheet");
+    progress.stage("G-code per sheet");
     let gcode =
         crate::machine::gcode::write_sheet_files(job, &machine, &catalog, &opts.gcode, dir)?;
     let (mut cut, mut time) = (0.0, 0.0);
@@ -138,7 +212,7 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
         time += g.estimated_time_s;
         files.push(path.clone());
     }
-    stage("summary");
+    progress.detail("summary");
     let report = &laid.report;
     let summary = JobSummary {
         name: design.name.clone(),
@@ -158,7 +232,6 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
     };
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::Invalid(e.to_string()))?;
     write_atomic(&dir.join("summary.json"), text.as_bytes())?;
-    bar.finish_and_clear();
     Ok(summary)
 }
 

@@ -442,6 +442,9 @@ pub(crate) struct MakeArgs {
     pub(crate) design: DesignArgs,
     #[command(flatten)]
     pub(crate) layout: LayoutArgs,
+    /// No progress bar (it is drawn only when stderr is a terminal anyway).
+    #[arg(long)]
+    pub(crate) quiet: bool,
 }
 
 #[derive(Args)]
@@ -450,6 +453,9 @@ pub(crate) struct LayoutDirArgs {
     pub(crate) dir: PathBuf,
     #[command(flatten)]
     pub(crate) layout: LayoutArgs,
+    /// No progress bar (it is drawn only when stderr is a terminal anyway).
+    #[arg(long)]
+    pub(crate) quiet: bool,
 }
 
 #[derive(Args)]

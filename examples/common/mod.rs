@@ -52,10 +52,9 @@ pub fn design_options(
     }
 }
 
-/// Run the README's first command (`make tests/data/spot.stl --up 1,0,0 --height 100 --waterline
-/// 40% --time-budget 5`, laser generic-grbl-diode) into `out` through the library.
-pub fn make_readme_sample(out: &Path) {
-    let mesh = mesh("spot");
+/// Design options of the README's first command (`make tests/data/spot.stl --up 1,0,0 --height
+/// 100 --waterline 40%`), writing into `out`.
+pub fn readme_design_options(out: &Path) -> DesignOptions {
     let model = AnalyzeOptions {
         load: Default::default(),
         pose: PoseSpec {
@@ -67,22 +66,42 @@ pub fn make_readme_sample(out: &Path) {
         fluid_density_g_cm3: 1.0,
         density_g_cm3: None,
     };
-    let opts = DesignOptions::new(model, out);
-    let d = buoyant::design::design(&mesh, &opts, &mut buoyant::util::timings::Timings::start())
-        .unwrap();
-    let lo = buoyant::make::MakeOptions {
-        machine: "generic-grbl-diode".into(),
+    DesignOptions::new(model, out)
+}
+
+/// `make`'s layout and output options as the CLI's defaults give them, on `machine` with a nesting
+/// budget of `time_budget_s`, part-in-part as asked.
+pub fn make_options(
+    machine: &str,
+    time_budget_s: f64,
+    part_in_part: bool,
+) -> buoyant::make::MakeOptions {
+    buoyant::make::MakeOptions {
+        machine: machine.into(),
         layout: buoyant::layout::LayoutOptions {
             parts: Default::default(),
             rotation: buoyant::layout::nest::RotationMode::Quarter,
-            part_in_part: true,
+            part_in_part,
             order: buoyant::layout::nest::NestOrder::Sequential,
             seed: 1,
-            time_budget: std::time::Duration::from_secs(5),
+            time_budget: std::time::Duration::from_secs_f64(time_budget_s),
         },
         png_px_per_mm: 2.0,
         gcode: Default::default(),
         progress: false,
-    };
+    }
+}
+
+/// Run the README's first command (`make tests/data/spot.stl --up 1,0,0 --height 100 --waterline
+/// 40% --time-budget 5`, laser generic-grbl-diode) into `out` through the library.
+pub fn make_readme_sample(out: &Path) {
+    let opts = readme_design_options(out);
+    let d = buoyant::design::design(
+        &mesh("spot"),
+        &opts,
+        &mut buoyant::util::timings::Timings::start(),
+    )
+    .unwrap();
+    let lo = make_options("generic-grbl-diode", 5.0, true);
     buoyant::make::write_job(out, &d, &lo).unwrap();
 }

@@ -55,6 +55,8 @@ pub struct JobSummary {
     pub parts: usize,
     /// Kerf applied to the cut paths (mm).
     pub kerf_mm: f64,
+    /// Gap between neighbouring cut paths (mm).
+    pub spacing_mm: f64,
     /// Path tolerance (mm): every path is within it of the exact one (0: not simplified).
     pub tolerance_mm: f64,
     /// Laser path length, all passes (mm).
@@ -76,10 +78,13 @@ pub fn applied_kerf_mm(machine: &Machine) -> f64 {
     }
 }
 
-/// Checks the path tolerance of `opts` against the kerf of `machine` (before any slow stage).
+/// Checks the path tolerance and the spacing of `opts` against the kerf of `machine` (before any
+/// slow stage).
 pub fn check_tolerance(opts: &MakeOptions, machine: &Machine) -> Result<()> {
     let kerf = applied_kerf_mm(machine);
-    layout::parts::check_tolerance(opts.layout.parts.tolerance_mm, kerf, Some(&machine.name))
+    let name = Some(machine.name.as_str());
+    layout::parts::check_tolerance(opts.layout.parts.tolerance_mm, kerf, name)?;
+    layout::parts::check_spacing(opts.layout.parts.spacing_mm, kerf, name)
 }
 
 /// Lay out the design in `dir` (its design.json) and write every output there.
@@ -150,6 +155,7 @@ pub fn write_job(dir: &Path, design: &DesignFile, opts: &MakeOptions) -> Result<
         parts_in_holes: report.parts_in_holes,
         parts: laid.pieces.len(),
         kerf_mm: kerf,
+        spacing_mm: opts.layout.parts.spacing_mm,
         tolerance_mm: opts.layout.parts.tolerance_mm,
         cut_length_mm: cut,
         estimated_time_s: time,

@@ -361,6 +361,10 @@ pub(crate) struct LayoutArgs {
     /// quarter of the machine's kerf (0.05 mm on a machine that compensates the kerf).
     #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::layout::parts::DEFAULT_TOLERANCE_MM)]
     pub(crate) tolerance: f64,
+    /// Gap between neighbouring cut paths on the sheet, and between a part and the cut-out it sits
+    /// in (mm); at least the machine's kerf + 0.5 mm. The sheet-edge margin is the material's.
+    #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::layout::parts::DEFAULT_SPACING_MM)]
+    pub(crate) spacing: f64,
     #[command(flatten)]
     pub(crate) arcs: ArcsArgs,
 }
@@ -413,6 +417,7 @@ impl LayoutArgs {
                 f => f,
             },
             tolerance_mm: self.tolerance,
+            spacing_mm: self.spacing,
             ..Default::default()
         };
         Ok(buoyant::make::MakeOptions {

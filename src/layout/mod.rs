@@ -64,8 +64,81 @@ fn nest_parts_of(pieces: &[Piece]) -> Vec<NestPart> {
         .collect()
 }
 
-/// A strip try's score (sheets, minus the sum of squared utilisations) and its pieces.
-type Scored = ((usize, f64), Vec<Piece>);
+/// How many strip variants, best by [`strip_estimate_mm2`], are nested in full.
+pub const STRIP_VARIANTS_NESTED: usize = 2;
+
+/// A strip variant's estimated need of sheet area (mm2): the sum of its pieces' bounding boxes
+/// (what a bottom-left fill roughly consumes), to rank the variants without nesting them.
+fn strip_estimate_mm2(pieces: &[Piece]) -> f64 {
+    pieces
+        .iter()
+        .map(|p| {
+            let b = p.cut.bbox();
+            (b[2] - b[0]) * (b[3] - b[1])
+        })
+        .sum()
+}
+
+/// A nested strip variant: its score (sheets, minus the sum of squared utilisations), pieces and
+/// layout.
+type Nested = ((usize, f64), Vec<Piece>, nest::SheetLayouts);
+
+/// The pieces of the strip side and free end that pack into the fewest sheets, with their nesting,
+/// when the user fixed neither; `None` when they did or no variant could be built.
+///
+/// Every side with a short and a long free strip end is built; they are ranked by
+/// [`strip_estimate_mm2`] and the [`STRIP_VARIANTS_NESTED`] best are nested in full, in parallel
+/// (a fixed list and fixed ranks: the result depends neither on timing nor on the thread count).
+fn best_strip(
+    design: &DesignFile,
+    popts: &PartsOptions,
+    no: &NestOptions,
+) -> Result<Option<(Vec<Piece>, nest::SheetLayouts)>> {
+    if popts.strip_side.is_some() || popts.strip_free_mm.is_some() {
+        return Ok(None);
+    }
+    let tries: Vec<(u32, Option<f64>)> = (0..4u32)
+        .flat_map(|side| [(side, None), (side, Some(STRIP_FREE_LONG_MM))])
+        .collect();
+    // A side where some piece cannot be built or fit is simply not a candidate.
+    let mut built: Vec<(f64, usize, Vec<Piece>)> = tries
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, &(side, free))| {
+            let trial = PartsOptions {
+                strip_side: Some(side),
+                strip_free_mm: free,
+                ..popts.clone()
+            };
+            let p = parts::build(design, &trial).ok()?.pieces;
+            Some((strip_estimate_mm2(&p), i, p))
+        })
+        .collect();
+    if built.is_empty() {
+        return Ok(None);
+    }
+    built.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    built.truncate(STRIP_VARIANTS_NESTED);
+    // A variant that does not nest is not a candidate either (the fallback names the error).
+    let nested: Vec<Option<Nested>> = built
+        .into_par_iter()
+        .map(|(_, _, p)| {
+            let l = nest::nest(&nest_parts_of(&p), no).ok()?;
+            let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
+            Some(((l.report.sheets_used, -sq), p, l))
+        })
+        .collect();
+    let mut best: Option<Nested> = None;
+    for n in nested.into_iter().flatten() {
+        if best
+            .as_ref()
+            .is_none_or(|b| n.0.0 < b.0.0 || (n.0.0 == b.0.0 && n.0.1 < b.0.1 - 1e-12))
+        {
+            best = Some(n);
+        }
+    }
+    Ok(best.map(|(_, p, l)| (p, l)))
+}
 
 /// Lay out `design` on sheets of `sheet` clipped to a bed of `bed_mm` (width, height), with cut
 /// paths offset by half of `kerf_mm`. `stage` is told when each stage starts (for a progress bar).
@@ -89,21 +162,24 @@ pub fn lay_out(
     };
     // Wrong options would fail every strip try below; say why at once.
     popts.validate()?;
-    // Cut paths already carry half the kerf; keep the profile's margin between neighbouring cuts.
-    no.spacing_mm = kerf_mm + sheet.margin_mm;
+    // Cut paths already carry half the kerf: the spacing is the gap between neighbouring cut paths.
+    no.spacing_mm = popts.spacing_mm;
     no.rotation = opts.rotation;
     no.part_in_part = opts.part_in_part;
     no.order = opts.order;
     no.seed = opts.seed;
     no.time_budget = opts.time_budget;
-    let pieces = match best_strip(design, &popts, &no) {
-        Some(p) => p,
-        // Without a search, or when no try worked, the strip of `popts` itself (its errors name
-        // the piece that does not fit).
-        None => parts::build(design, &popts)?.pieces,
-    };
     stage("nesting");
-    let layouts = nest::nest(&nest_parts_of(&pieces), &no)?;
+    let (pieces, layouts) = match best_strip(design, &popts, &no)? {
+        Some(best) => best,
+        // Without a search, the strip of `popts` itself (its errors name the piece that does not
+        // fit).
+        None => {
+            let pieces = parts::build(design, &popts)?.pieces;
+            let layouts = nest::nest(&nest_parts_of(&pieces), &no)?;
+            (pieces, layouts)
+        }
+    };
     stage("job");
     let job_parts: Vec<_> = pieces.iter().map(|p| p.to_job_part()).collect();
     let job = Job {
@@ -116,47 +192,4 @@ pub fn lay_out(
         pieces,
         report: layouts.report,
     })
-}
-
-/// The pieces of the strip side and free end that pack into the fewest sheets, when the user fixed
-/// neither; `None` when they did or no try worked.
-///
-/// Sheet counts react to piece shapes in ways no bounding-box measure predicts, so every side with
-/// a short and a long free strip end is packed once greedily and the best is kept (a fixed list:
-/// the result does not depend on timing).
-fn best_strip(design: &DesignFile, popts: &PartsOptions, no: &NestOptions) -> Option<Vec<Piece>> {
-    if popts.strip_side.is_some() || popts.strip_free_mm.is_some() {
-        return None;
-    }
-    let mut quick = no.clone();
-    quick.improve_iterations = 0;
-    let tries: Vec<(u32, Option<f64>)> = (0..4u32)
-        .flat_map(|side| [(side, None), (side, Some(STRIP_FREE_LONG_MM))])
-        .collect();
-    // The tries are independent: packed in parallel, compared in their fixed order.
-    let scored: Vec<Option<Scored>> = tries
-        .par_iter()
-        .map(|&(side, free)| {
-            let trial = PartsOptions {
-                strip_side: Some(side),
-                strip_free_mm: free,
-                ..popts.clone()
-            };
-            // A side where some piece cannot be built or fit is simply not a candidate.
-            let p = parts::build(design, &trial).ok()?;
-            let l = nest::nest(&nest_parts_of(&p.pieces), &quick).ok()?;
-            let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
-            Some(((l.report.sheets_used, -sq), p.pieces))
-        })
-        .collect();
-    let mut best: Option<Scored> = None;
-    for (s, p) in scored.into_iter().flatten() {
-        if best
-            .as_ref()
-            .is_none_or(|b| s.0 < b.0.0 || (s.0 == b.0.0 && s.1 < b.0.1 - 1e-12))
-        {
-            best = Some((s, p));
-        }
-    }
-    best.map(|(_, p)| p)
 }

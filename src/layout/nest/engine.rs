@@ -15,7 +15,10 @@ use jagua_rs::io::ext_repr::{
 };
 use jagua_rs::io::import::Importer;
 
-use crate::layout::nest::{Bin, NestOptions, NestPart, Nester, Prepared, SheetState, slack_mm};
+use crate::layout::nest::{
+    Bin, ENGINE_SIMPLIFY_MM, NestOptions, NestPart, Nester, Prepared, SheetState, engine_gap_mm,
+    engine_ring, slack_mm,
+};
 use crate::util::geom2d::{Ring, ring_bbox, ring_signed_area, transform_ring};
 use crate::{Error, Result};
 
@@ -50,8 +53,10 @@ impl<'a> Nester<'a> {
         // The engine deflates containers by half the separation and inflates items by the other half;
         // growing the rectangle by the separation minus half the slack keeps outlines inside the
         // usable area with half the slack to spare.
-        let sep = self.opts.spacing_mm + slack_mm(self.opts.spacing_mm);
-        let e = sep - 0.5 * slack_mm(self.opts.spacing_mm);
+        // The simplified outlines may lie ENGINE_SIMPLIFY_MM inside the real ones: keep them that
+        // much further in.
+        let sep = engine_gap_mm(self.opts.spacing_mm);
+        let e = sep - 0.5 * slack_mm(self.opts.spacing_mm) - ENGINE_SIMPLIFY_MM;
         let u = self.usable;
         let container = self
             .importer
@@ -125,7 +130,7 @@ fn check_sheet(opts: &NestOptions) -> Result<[f64; 4]> {
 
 /// The engine's importer, keeping items the spacing plus the slack apart.
 fn importer(spacing: f64) -> Result<Importer> {
-    let sep = spacing + slack_mm(spacing);
+    let sep = engine_gap_mm(spacing);
     Importer::new(
         CDEConfig {
             // Few fail-fast poles: generating many costs more than they save here.
@@ -183,19 +188,9 @@ fn prepare(
             opts.sheet.margin_mm
         )));
     }
-    let ext = ExtItem {
-        id: idx as u64,
-        shape: ExtShape::SimplePolygon(to_ext(outer)),
-        orientation: ExtOrientation {
-            rotation: ExtRotation::Discrete {
-                angles: angles.iter().map(|a| *a as f32).collect(),
-            },
-            reflection_axes: vec![],
-        },
-        min_quality: None,
-    };
-    let item = importer
-        .import_item(&ext, idx)
+    let item = import_item(idx, &engine_ring(outer), angles, importer)
+        // A simplification the engine rejects (a narrow neck folded over): the outline as cut.
+        .or_else(|_| import_item(idx, outer, angles, importer))
         .map_err(|e| Error::Invalid(format!("part {}: outline rejected: {e}", part.id)))?;
     let (cx, cy) = item.shape_orig().pre_transform.translation();
     let buffer = RefCell::new(item.shape_cd().as_ref().clone());
@@ -209,6 +204,27 @@ fn prepare(
         area_mm2: part.polygon.area(),
         rotations,
     })
+}
+
+/// The engine item of outline `outer` with the allowed `angles` (deg).
+fn import_item(
+    idx: usize,
+    outer: &Ring,
+    angles: &[f64],
+    importer: &Importer,
+) -> anyhow::Result<std::sync::Arc<jagua_rs::entities::Item>> {
+    let ext = ExtItem {
+        id: idx as u64,
+        shape: ExtShape::SimplePolygon(to_ext(outer)),
+        orientation: ExtOrientation {
+            rotation: ExtRotation::Discrete {
+                angles: angles.iter().map(|a| *a as f32).collect(),
+            },
+            reflection_axes: vec![],
+        },
+        min_quality: None,
+    };
+    importer.import_item(&ext, idx)
 }
 
 /// Rank of each part's group among the distinct groups, in ascending group order.

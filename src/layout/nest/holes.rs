@@ -5,7 +5,7 @@ use jagua_rs::entities::Layout;
 use jagua_rs::io::ext_repr::{ExtContainer, ExtShape};
 
 use crate::layout::nest::engine::to_ext;
-use crate::layout::nest::{Bin, Nester, Placement, SheetState};
+use crate::layout::nest::{Bin, Nester, Placement, SheetState, engine_ring};
 use crate::util::geom2d::{ring_bbox, ring_signed_area, transform_ring};
 
 impl Nester<'_> {
@@ -33,7 +33,7 @@ impl Nester<'_> {
             .importer
             .import_container(&ExtContainer {
                 id: 1,
-                shape: ExtShape::SimplePolygon(to_ext(&ring)),
+                shape: ExtShape::SimplePolygon(to_ext(&engine_ring(&ring))),
                 zones: vec![],
             })
             // A hole too narrow to survive the spacing offset holds nothing: not an error.

@@ -44,8 +44,9 @@ impl Nester<'_> {
     }
 
     /// Reorders the parts starting from `base_order` and its layout `first`, keeping a reordering
-    /// when it scores better, until `improve_iterations` ran or the time budget since `start` is
-    /// spent (checked between iterations).
+    /// when it scores better, until `improve_iterations` ran, the sheets reach the lower bound,
+    /// `improve_patience` tries in a row brought nothing, or the time budget since `start` is spent
+    /// (checked between iterations).
     pub(super) fn improve(
         &self,
         base_order: Vec<usize>,
@@ -60,8 +61,16 @@ impl Nester<'_> {
         let mut rng = Pcg64::seed_from_u64(self.opts.seed);
         let mut iterations = 0;
         let mut budget_exhausted = false;
+        let mut stale = 0;
         let n = self.parts.len();
-        while iterations < self.opts.improve_iterations && n >= 2 {
+        let bound = self.lower_bound();
+        // Stops by counts (the lower bound reached, or `improve_patience` tries in a row without a
+        // better score) so that the result does not depend on the machine's speed.
+        while iterations < self.opts.improve_iterations
+            && n >= 2
+            && best.len() > bound
+            && stale < self.opts.improve_patience
+        {
             if start.elapsed() >= self.opts.time_budget {
                 budget_exhausted = true;
                 break;
@@ -74,6 +83,9 @@ impl Nester<'_> {
                 best_score = s;
                 best = cand;
                 best_order = order;
+                stale = 0;
+            } else {
+                stale += 1;
             }
         }
         Ok(Outcome {

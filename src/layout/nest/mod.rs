@@ -156,13 +156,15 @@ pub struct NestOptions {
     pub time_budget: Duration,
     /// How many reorderings the improvement loop tries (0: greedy only).
     pub improve_iterations: usize,
+    /// The improvement loop stops after this many reorderings in a row that score no better.
+    pub improve_patience: usize,
     /// Seed of the improvement loop's random reorderings.
     pub seed: u64,
 }
 
 impl NestOptions {
     /// Defaults for a sheet: 2 mm spacing, quarter turns, part-in-part on, sequential order,
-    /// 20 improvement iterations within 60 s, seed 1.
+    /// 20 improvement iterations within 60 s (6 in a row without gain stop them), seed 1.
     pub fn new(sheet: SheetSize) -> Self {
         NestOptions {
             sheet,
@@ -173,6 +175,7 @@ impl NestOptions {
             order: NestOrder::Sequential,
             time_budget: Duration::from_secs(60),
             improve_iterations: 20,
+            improve_patience: 6,
             seed: 1,
         }
     }
@@ -200,6 +203,27 @@ impl NestOptions {
 /// rounding and the chords of its round offset joins.
 pub fn slack_mm(spacing_mm: f64) -> f64 {
     0.02 + 0.002 * spacing_mm
+}
+
+/// Largest distance (mm) between a part's outline (or a hole's) and the simplified copy the
+/// collision engine is given: the engine's import cost grows with the square of the vertex count,
+/// and the cut paths carry far more vertices than a collision test needs.
+pub const ENGINE_SIMPLIFY_MM: f64 = 0.05;
+
+/// The gap (mm) the collision engine keeps between its simplified outlines: the spacing, the slack,
+/// and the simplification on both sides, so that the real outlines keep the spacing.
+pub fn engine_gap_mm(spacing_mm: f64) -> f64 {
+    spacing_mm + slack_mm(spacing_mm) + 2.0 * ENGINE_SIMPLIFY_MM
+}
+
+/// `ring` simplified for the collision engine: every point within [`ENGINE_SIMPLIFY_MM`] of the
+/// original, either way (Douglas-Peucker only, no short-segment pass).
+pub(crate) fn engine_ring(ring: &Ring) -> Ring {
+    let tol = crate::util::simplify::Tolerance {
+        deviation_mm: 2.0 * ENGINE_SIMPLIFY_MM,
+        min_segment_mm: 0.0,
+    };
+    crate::util::simplify::simplify_with(ring, true, tol).points
 }
 
 /// Where one part goes: `p_sheet = R(rotation_deg) * p_part + translation_mm` (rotation about the
@@ -366,6 +390,12 @@ impl Nester<'_> {
         (self.usable[2] - self.usable[0]) * (self.usable[3] - self.usable[1])
     }
 
+    /// ceil(total net part area / usable sheet area): no layout uses fewer sheets.
+    fn lower_bound(&self) -> usize {
+        let part_area: f64 = self.prepared.iter().map(|p| p.area_mm2).sum();
+        (part_area / self.usable_area() - 1e-9).ceil().max(0.0) as usize
+    }
+
     /// The public layout and report of the search's outcome.
     fn finish(&self, outcome: Outcome, elapsed: Duration) -> SheetLayouts {
         let Outcome {
@@ -399,7 +429,7 @@ impl Nester<'_> {
             spacing_mm: self.opts.spacing_mm,
             report: NestReport {
                 sheets_used: layouts.len(),
-                lower_bound: (part_area / ua - 1e-9).ceil().max(0.0) as usize,
+                lower_bound: self.lower_bound(),
                 utilisation: layouts.iter().map(|s| s.utilisation).collect(),
                 part_area_mm2: part_area,
                 usable_area_mm2: ua,

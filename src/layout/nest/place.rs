@@ -1,7 +1,7 @@
 //! The placement search: greedy passes that put each part bottom-left into the first bin it fits,
 //! scanning a grid of candidate positions with the engine's collision checks and sliding down and left.
 
-use crate::layout::nest::{Bin, Nester, Placement, SheetState, slack_mm};
+use crate::layout::nest::{Bin, ENGINE_SIMPLIFY_MM, Nester, Placement, SheetState, slack_mm};
 use crate::{Error, Result};
 
 /// Which bins of a sheet a placement tries.
@@ -121,7 +121,7 @@ impl Nester<'_> {
         let prep = &self.prepared[part];
         // The engine keeps outlines half the slack inside the usable area: scanning from the very
         // edge would make a snug part (a few mm to spare) collide at every grid position.
-        let inset = slack_mm(self.opts.spacing_mm);
+        let inset = slack_mm(self.opts.spacing_mm) + ENGINE_SIMPLIFY_MM;
         let fb0 = bin.free_box;
         let fb = [
             fb0[0] + inset,

@@ -132,6 +132,9 @@ pub struct PartsOptions {
     /// ones, with no segment shorter than it where that allows; 0 keeps them as computed. At most
     /// a quarter of `kerf_mm` ([`max_tolerance_mm`]).
     pub tolerance_mm: f64,
+    /// Gap between neighbouring cut paths on the sheet, and between a part and the cut-out it sits
+    /// in (mm); at least `kerf_mm` + [`MIN_BRIDGE_MM`] ([`check_spacing`]).
+    pub spacing_mm: f64,
 }
 
 impl Default for PartsOptions {
@@ -148,8 +151,32 @@ impl Default for PartsOptions {
             strip_side: None,
             strip_free_mm: None,
             tolerance_mm: DEFAULT_TOLERANCE_MM,
+            spacing_mm: DEFAULT_SPACING_MM,
         }
     }
+}
+
+/// Default gap between neighbouring cut paths (mm): what laser users nest at, on every shipped machine.
+pub const DEFAULT_SPACING_MM: f64 = 2.0;
+
+/// The least wood left between two neighbouring kerfs (mm): thinner bridges char or break off.
+pub const MIN_BRIDGE_MM: f64 = 0.5;
+
+/// Checks `--spacing` (mm) against the kerf `kerf_mm` of `machine` (named when given): at least
+/// kerf + [`MIN_BRIDGE_MM`].
+pub fn check_spacing(spacing_mm: f64, kerf_mm: f64, machine: Option<&str>) -> Result<()> {
+    let min = kerf_mm + MIN_BRIDGE_MM;
+    if spacing_mm.is_finite() && spacing_mm >= min - 1e-12 {
+        return Ok(());
+    }
+    let of = machine
+        .map(|m| format!(" of machine {m}"))
+        .unwrap_or_default();
+    Err(Error::Invalid(format!(
+        "--spacing {spacing_mm}: below {min} mm, the kerf ({kerf_mm} mm){of} plus a {MIN_BRIDGE_MM} mm \
+         bridge of wood between neighbouring cuts; use --spacing {min} or more (default \
+         {DEFAULT_SPACING_MM})"
+    )))
 }
 
 /// Default path tolerance (mm): well below a kerf, and far above the 0.002 mm chords that stall a
@@ -202,7 +229,7 @@ pub fn check_tolerance(tolerance_mm: f64, kerf_mm: f64, machine: Option<&str>) -
 }
 
 impl PartsOptions {
-    /// Checks the widths, kerf, label height and tolerance.
+    /// Checks the widths, kerf, label height, tolerance and spacing.
     pub fn validate(&self) -> Result<()> {
         let positive = |v: f64, flag: &str| {
             if v > 0.0 && v.is_finite() {
@@ -222,7 +249,8 @@ impl PartsOptions {
                 self.kerf_mm
             )));
         }
-        check_tolerance(self.tolerance_mm, self.kerf_mm, None)
+        check_tolerance(self.tolerance_mm, self.kerf_mm, None)?;
+        check_spacing(self.spacing_mm, self.kerf_mm, None)
     }
 }
 

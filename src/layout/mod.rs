@@ -10,6 +10,7 @@ pub mod labels;
 pub mod nest;
 pub mod parts;
 
+use std::sync::atomic::AtomicUsize;
 use std::time::Duration;
 
 use rayon::prelude::*;
@@ -64,80 +65,49 @@ fn nest_parts_of(pieces: &[Piece]) -> Vec<NestPart> {
         .collect()
 }
 
-/// How many strip variants, best by [`strip_estimate_mm2`], are nested in full.
-pub const STRIP_VARIANTS_NESTED: usize = 2;
+/// A strip variant's score (sheets, minus the sum of squared utilisations) and its pieces.
+type Scored = ((usize, f64), Vec<Piece>);
 
-/// A strip variant's estimated need of sheet area (mm2): the sum of its pieces' bounding boxes
-/// (what a bottom-left fill roughly consumes), to rank the variants without nesting them.
-fn strip_estimate_mm2(pieces: &[Piece]) -> f64 {
-    pieces
-        .iter()
-        .map(|p| {
-            let b = p.cut.bbox();
-            (b[2] - b[0]) * (b[3] - b[1])
-        })
-        .sum()
-}
-
-/// A nested strip variant: its score (sheets, minus the sum of squared utilisations), pieces and
-/// layout.
-type Nested = ((usize, f64), Vec<Piece>, nest::SheetLayouts);
-
-/// The pieces of the strip side and free end that pack into the fewest sheets, with their nesting,
-/// when the user fixed neither; `None` when they did or no variant could be built.
+/// The pieces of the strip side and free end that pack into the fewest sheets, when the user fixed
+/// neither; `None` when they did or no variant worked.
 ///
-/// Every side with a short and a long free strip end is built; they are ranked by
-/// [`strip_estimate_mm2`] and the [`STRIP_VARIANTS_NESTED`] best are nested in full, in parallel
-/// (a fixed list and fixed ranks: the result depends neither on timing nor on the thread count).
-fn best_strip(
-    design: &DesignFile,
-    popts: &PartsOptions,
-    no: &NestOptions,
-) -> Result<Option<(Vec<Piece>, nest::SheetLayouts)>> {
+/// Sheet counts react to piece shapes in ways no bounding-box measure predicts, so every side with
+/// a short and a long free strip end is packed once greedily, in parallel, and the best is kept. A
+/// pass stops as soon as it needs more sheets than a finished one: it could not win, so the choice
+/// does not depend on timing or the thread count (a fixed list, compared in its fixed order).
+fn best_strip(design: &DesignFile, popts: &PartsOptions, no: &NestOptions) -> Option<Vec<Piece>> {
     if popts.strip_side.is_some() || popts.strip_free_mm.is_some() {
-        return Ok(None);
+        return None;
     }
     let tries: Vec<(u32, Option<f64>)> = (0..4u32)
         .flat_map(|side| [(side, None), (side, Some(STRIP_FREE_LONG_MM))])
         .collect();
-    // A side where some piece cannot be built or fit is simply not a candidate.
-    let mut built: Vec<(f64, usize, Vec<Piece>)> = tries
+    let cap = AtomicUsize::new(usize::MAX);
+    let scored: Vec<Option<Scored>> = tries
         .par_iter()
-        .enumerate()
-        .filter_map(|(i, &(side, free))| {
+        .map(|&(side, free)| {
             let trial = PartsOptions {
                 strip_side: Some(side),
                 strip_free_mm: free,
                 ..popts.clone()
             };
-            let p = parts::build(design, &trial).ok()?.pieces;
-            Some((strip_estimate_mm2(&p), i, p))
-        })
-        .collect();
-    if built.is_empty() {
-        return Ok(None);
-    }
-    built.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    built.truncate(STRIP_VARIANTS_NESTED);
-    // A variant that does not nest is not a candidate either (the fallback names the error).
-    let nested: Vec<Option<Nested>> = built
-        .into_par_iter()
-        .map(|(_, _, p)| {
-            let l = nest::nest(&nest_parts_of(&p), no).ok()?;
+            // A side where some piece cannot be built or fit is simply not a candidate.
+            let p = parts::build(design, &trial).ok()?;
+            let l = nest::nest_capped(&nest_parts_of(&p.pieces), no, &cap).ok()??;
             let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
-            Some(((l.report.sheets_used, -sq), p, l))
+            Some(((l.report.sheets_used, -sq), p.pieces))
         })
         .collect();
-    let mut best: Option<Nested> = None;
-    for n in nested.into_iter().flatten() {
+    let mut best: Option<Scored> = None;
+    for (s, p) in scored.into_iter().flatten() {
         if best
             .as_ref()
-            .is_none_or(|b| n.0.0 < b.0.0 || (n.0.0 == b.0.0 && n.0.1 < b.0.1 - 1e-12))
+            .is_none_or(|b| s.0 < b.0.0 || (s.0 == b.0.0 && s.1 < b.0.1 - 1e-12))
         {
-            best = Some(n);
+            best = Some((s, p));
         }
     }
-    Ok(best.map(|(_, p, l)| (p, l)))
+    best.map(|(_, p)| p)
 }
 
 /// Lay out `design` on sheets of `sheet` clipped to a bed of `bed_mm` (width, height), with cut
@@ -170,16 +140,13 @@ pub fn lay_out(
     no.seed = opts.seed;
     no.time_budget = opts.time_budget;
     stage("nesting");
-    let (pieces, layouts) = match best_strip(design, &popts, &no)? {
-        Some(best) => best,
-        // Without a search, the strip of `popts` itself (its errors name the piece that does not
-        // fit).
-        None => {
-            let pieces = parts::build(design, &popts)?.pieces;
-            let layouts = nest::nest(&nest_parts_of(&pieces), &no)?;
-            (pieces, layouts)
-        }
+    let pieces = match best_strip(design, &popts, &no) {
+        Some(p) => p,
+        // Without a search, or when no try worked, the strip of `popts` itself (its errors name
+        // the piece that does not fit).
+        None => parts::build(design, &popts)?.pieces,
     };
+    let layouts = nest::nest(&nest_parts_of(&pieces), &no)?;
     stage("job");
     let job_parts: Vec<_> = pieces.iter().map(|p| p.to_job_part()).collect();
     let job = Job {

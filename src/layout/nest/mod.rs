@@ -30,6 +30,7 @@ mod place;
 
 use std::cell::RefCell;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use jagua_rs::entities::{Item, Layout};
@@ -319,6 +320,31 @@ pub fn nest(parts: &[NestPart], opts: &NestOptions) -> Result<SheetLayouts> {
     let (first, n_interleave) = nester.first_layout(&base_order)?;
     let outcome = nester.improve(base_order, first, n_interleave, start)?;
     Ok(nester.finish(outcome, start.elapsed()))
+}
+
+/// One greedy pass (largest part first, no improvement loop), given up (`None`) as soon as it
+/// needs more sheets than `cap` holds; a finished pass lowers `cap` to its sheet count.
+///
+/// For comparing variants in parallel: a pass given up would have used more sheets than one that
+/// finished, so which passes finish depends on timing but the best of them does not.
+pub fn nest_capped(
+    parts: &[NestPart],
+    opts: &NestOptions,
+    cap: &AtomicUsize,
+) -> Result<Option<SheetLayouts>> {
+    let start = Instant::now();
+    let nester = Nester::new(parts, opts)?;
+    let order = nester.largest_first();
+    let Some(sheets) = nester.greedy_capped(&order, 0, Some(cap))? else {
+        return Ok(None);
+    };
+    cap.fetch_min(sheets.len(), Ordering::Relaxed);
+    let outcome = Outcome {
+        sheets,
+        iterations: 0,
+        budget_exhausted: false,
+    };
+    Ok(Some(nester.finish(outcome, start.elapsed())))
 }
 
 /// A part with its engine item and precomputed rotations.

@@ -1,6 +1,8 @@
 //! The placement search: greedy passes that put each part bottom-left into the first bin it fits,
 //! scanning a grid of candidate positions with the engine's collision checks and sliding down and left.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use crate::layout::nest::{Bin, ENGINE_SIMPLIFY_MM, Nester, Placement, SheetState, slack_mm};
 use crate::{Error, Result};
 
@@ -21,6 +23,17 @@ impl Nester<'_> {
         order: &[usize],
         interleave_sheets: usize,
     ) -> Result<Vec<SheetState>> {
+        let sheets = self.greedy_capped(order, interleave_sheets, None)?;
+        Ok(sheets.unwrap_or_default())
+    }
+
+    /// [`Self::greedy`], given up (`None`) as soon as it needs more sheets than `cap` holds.
+    pub(super) fn greedy_capped(
+        &self,
+        order: &[usize],
+        interleave_sheets: usize,
+        cap: Option<&AtomicUsize>,
+    ) -> Result<Option<Vec<SheetState>>> {
         let mut sheets: Vec<SheetState> = Vec::new();
         for _ in 0..interleave_sheets {
             sheets.push(self.new_sheet()?);
@@ -52,11 +65,14 @@ impl Nester<'_> {
                     return Err(self.fits_no_sheet(part));
                 }
                 sheets.push(sheet);
+                if cap.is_some_and(|c| sheets.len() > c.load(Ordering::Relaxed)) {
+                    return Ok(None);
+                }
             }
         }
         // Drop sheets that interleaving opened but nothing landed on.
         sheets.retain(|s| !s.placements.is_empty());
-        Ok(sheets)
+        Ok(Some(sheets))
     }
 
     /// The error for a part that an empty sheet does not take.

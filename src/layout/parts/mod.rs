@@ -165,8 +165,9 @@ pub const MIN_BRIDGE_MM: f64 = 0.5;
 /// Checks `--spacing` (mm) against the kerf `kerf_mm` of `machine` (named when given): at least
 /// kerf + [`MIN_BRIDGE_MM`].
 pub fn check_spacing(spacing_mm: f64, kerf_mm: f64, machine: Option<&str>) -> Result<()> {
-    let min = kerf_mm + MIN_BRIDGE_MM;
-    if spacing_mm.is_finite() && spacing_mm >= min - 1e-12 {
+    // Rounded to a micrometre so that the message shows 0.65, not 0.6499999999999999.
+    let min = ((kerf_mm + MIN_BRIDGE_MM) * 1e6).round() / 1e6;
+    if spacing_mm.is_finite() && spacing_mm >= min - 1e-9 {
         return Ok(());
     }
     let of = machine

@@ -62,14 +62,14 @@ fn points(line: &Value) -> Ring {
         .collect()
 }
 
-/// Whether segments a-b and c-d cross or touch.
+/// Whether segments a-b and c-d cross properly (touching shows as distance 0 anyway).
 fn cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
     let o = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| {
         (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
     };
     let (d1, d2) = (o(c, d, a), o(c, d, b));
     let (d3, d4) = (o(a, b, c), o(a, b, d));
-    d1 * d2 <= 0.0 && d3 * d4 <= 0.0
+    d1 * d2 < 0.0 && d3 * d4 < 0.0
 }
 
 /// Least distance between two closed rings' boundaries (0 when they cross).
@@ -212,6 +212,18 @@ fn spacing_holds_between_every_pair_and_inside_cut_outs_and_inner_parts_are_cut_
     }
 }
 
+/// `v` without its wall-time fields (`*_s` of nesting, `*_ms` of solvers) and output folders.
+fn strip_timings(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            m.retain(|k, _| !(k.ends_with("_ms") || k == "nesting_s" || k == "out" || k == "dir"));
+            m.values_mut().for_each(strip_timings);
+        }
+        Value::Array(a) => a.iter_mut().for_each(strip_timings),
+        _ => {}
+    }
+}
+
 #[test]
 fn one_and_two_threads_write_the_same_files() {
     let dir = tempfile::tempdir().unwrap();
@@ -232,16 +244,15 @@ fn one_and_two_threads_write_the_same_files() {
             std::fs::read(a.join(&n)).unwrap(),
             std::fs::read(b.join(&n)).unwrap(),
         );
-        if n == "summary.json" {
-            // The wall time of the nesting is the one field allowed to differ; the paths differ
-            // by the folder name.
+        if n == "summary.json" || n == "design.json" {
+            // Wall times are the fields allowed to differ; the paths differ by the folder name.
             let strip = |t: &[u8]| {
                 let mut v: Value = serde_json::from_slice(t).unwrap();
-                v["nesting_s"] = Value::Null;
+                strip_timings(&mut v);
                 v["files"] = Value::Null;
                 v
             };
-            assert_eq!(strip(&x), strip(&y), "summary.json");
+            assert_eq!(strip(&x), strip(&y), "{n:?}");
         } else {
             assert!(x == y, "{n:?} differs between 1 and 2 threads");
         }

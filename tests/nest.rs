@@ -262,13 +262,18 @@ fn same_seed_same_layout_and_budget_caps_iterations() {
     let seed = 5;
     println!("seed {seed}");
     let parts = demo_parts(14, seed);
-    let mut o = options(300.0, 300.0, 5.0);
+    // Small sheets: more than the lower bound, so that the loop runs.
+    let mut o = options(200.0, 200.0, 5.0);
     o.improve_iterations = 4;
+    // No stop by staleness here: the iteration count is what is checked.
+    o.improve_patience = usize::MAX;
     o.seed = seed;
     o.time_budget = Duration::from_secs(600);
     let a = nest(&parts, &o).unwrap();
     let b = nest(&parts, &o).unwrap();
     assert_eq!(a.sheets, b.sheets);
+    println!("{:?}", a.report);
+    assert!(a.report.sheets_used > a.report.lower_bound);
     assert_eq!(a.report.iterations, 4);
     assert!(!a.report.budget_exhausted);
     check_layout(&parts, &a, o.spacing_mm);
@@ -276,4 +281,31 @@ fn same_seed_same_layout_and_budget_caps_iterations() {
     let c = nest(&parts, &o).unwrap();
     assert_eq!(c.report.iterations, 0);
     assert!(c.report.budget_exhausted);
+}
+
+#[test]
+fn improvement_stops_after_stale_tries_or_at_the_lower_bound() {
+    let parts = demo_parts(14, 5);
+    let mut o = options(200.0, 200.0, 5.0);
+    o.improve_iterations = 50;
+    o.improve_patience = 2;
+    o.time_budget = Duration::from_secs(600);
+    let a = nest(&parts, &o).unwrap();
+    assert!(!a.report.budget_exhausted);
+    assert!(a.report.iterations < 50, "{:?}", a.report);
+    // Two small squares fit one sheet at once: the lower bound, no reordering tried.
+    let sq: Vec<NestPart> = (0..2)
+        .map(|i| {
+            part(
+                &format!("S{i}"),
+                i,
+                Polygon {
+                    outer: square(0.0, 0.0, 20.0),
+                    holes: vec![],
+                },
+            )
+        })
+        .collect();
+    let b = nest(&sq, &o).unwrap();
+    assert_eq!((b.report.sheets_used, b.report.iterations), (1, 0));
 }

@@ -15,10 +15,11 @@
 //! its boundary. jagua-rs works in `f32`, so the engine is given the spacing plus a small slack
 //! ([`slack_mm`]) and the final poses are computed in `f64`.
 //!
-//! Determinism: the same parts, options and seed give the same layout. The time budget only caps the
-//! improvement loop (checked between iterations): when `improve_iterations` all finish within the budget the result does not depend
-//! on the budget or the machine; when the budget cuts the loop short, the report says so
-//! (`budget_exhausted`) and the result depends on how many iterations ran.
+//! Determinism: the same parts, options and seed give the same layout. The improvement loop stops by
+//! counts (`improve_iterations`, `improve_patience` stale tries, or the lower bound reached); the
+//! time budget only caps it (checked between iterations): when the loop ends by its counts the
+//! result does not depend on the budget or the machine; when the budget cuts it short, the report
+//! says so (`budget_exhausted`) and the result depends on how many iterations ran.
 //!
 //! Here: the public types and entry points, and the search state. `engine`: the jagua-rs set-up and
 //! pose queries; `place`: the bottom-left fill; `holes`: part-in-part; `improve`: the reorder loop.
@@ -143,8 +144,7 @@ pub struct NestOptions {
     pub sheet: SheetSize,
     /// Machine bed size `[width, height]` (mm): the sheet is clipped to it when given.
     pub bed_mm: Option<[f64; 2]>,
-    /// Minimum gap between any two part outlines, and between a part and the hole it sits in (mm);
-    /// at least kerf + margin.
+    /// Minimum gap between any two part outlines, and between a part and the hole it sits in (mm).
     pub spacing_mm: f64,
     /// Allowed rotations.
     pub rotation: RotationMode,

@@ -10,6 +10,7 @@ pub mod labels;
 pub mod nest;
 pub mod parts;
 
+use std::sync::atomic::AtomicUsize;
 use std::time::Duration;
 
 use rayon::prelude::*;
@@ -64,8 +65,50 @@ fn nest_parts_of(pieces: &[Piece]) -> Vec<NestPart> {
         .collect()
 }
 
-/// A strip try's score (sheets, minus the sum of squared utilisations) and its pieces.
+/// A strip variant's score (sheets, minus the sum of squared utilisations) and its pieces.
 type Scored = ((usize, f64), Vec<Piece>);
+
+/// The pieces of the strip side and free end that pack into the fewest sheets, when the user fixed
+/// neither; `None` when they did or no variant worked.
+///
+/// Sheet counts react to piece shapes in ways no bounding-box measure predicts, so every side with
+/// a short and a long free strip end is packed once greedily, in parallel, and the best is kept. A
+/// pass stops as soon as it needs more sheets than a finished one: it could not win, so the choice
+/// does not depend on timing or the thread count (a fixed list, compared in its fixed order).
+fn best_strip(design: &DesignFile, popts: &PartsOptions, no: &NestOptions) -> Option<Vec<Piece>> {
+    if popts.strip_side.is_some() || popts.strip_free_mm.is_some() {
+        return None;
+    }
+    let tries: Vec<(u32, Option<f64>)> = (0..4u32)
+        .flat_map(|side| [(side, None), (side, Some(STRIP_FREE_LONG_MM))])
+        .collect();
+    let cap = AtomicUsize::new(usize::MAX);
+    let scored: Vec<Option<Scored>> = tries
+        .par_iter()
+        .map(|&(side, free)| {
+            let trial = PartsOptions {
+                strip_side: Some(side),
+                strip_free_mm: free,
+                ..popts.clone()
+            };
+            // A side where some piece cannot be built or fit is simply not a candidate.
+            let p = parts::build(design, &trial).ok()?;
+            let l = nest::nest_capped(&nest_parts_of(&p.pieces), no, &cap).ok()??;
+            let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
+            Some(((l.report.sheets_used, -sq), p.pieces))
+        })
+        .collect();
+    let mut best: Option<Scored> = None;
+    for (s, p) in scored.into_iter().flatten() {
+        if best
+            .as_ref()
+            .is_none_or(|b| s.0 < b.0.0 || (s.0 == b.0.0 && s.1 < b.0.1 - 1e-12))
+        {
+            best = Some((s, p));
+        }
+    }
+    best.map(|(_, p)| p)
+}
 
 /// Lay out `design` on sheets of `sheet` clipped to a bed of `bed_mm` (width, height), with cut
 /// paths offset by half of `kerf_mm`. `stage` is told when each stage starts (for a progress bar).
@@ -89,20 +132,20 @@ pub fn lay_out(
     };
     // Wrong options would fail every strip try below; say why at once.
     popts.validate()?;
-    // Cut paths already carry half the kerf; keep the profile's margin between neighbouring cuts.
-    no.spacing_mm = kerf_mm + sheet.margin_mm;
+    // Cut paths already carry half the kerf: the spacing is the gap between neighbouring cut paths.
+    no.spacing_mm = popts.spacing_mm;
     no.rotation = opts.rotation;
     no.part_in_part = opts.part_in_part;
     no.order = opts.order;
     no.seed = opts.seed;
     no.time_budget = opts.time_budget;
+    stage("nesting");
     let pieces = match best_strip(design, &popts, &no) {
         Some(p) => p,
         // Without a search, or when no try worked, the strip of `popts` itself (its errors name
         // the piece that does not fit).
         None => parts::build(design, &popts)?.pieces,
     };
-    stage("nesting");
     let layouts = nest::nest(&nest_parts_of(&pieces), &no)?;
     stage("job");
     let job_parts: Vec<_> = pieces.iter().map(|p| p.to_job_part()).collect();
@@ -116,47 +159,4 @@ pub fn lay_out(
         pieces,
         report: layouts.report,
     })
-}
-
-/// The pieces of the strip side and free end that pack into the fewest sheets, when the user fixed
-/// neither; `None` when they did or no try worked.
-///
-/// Sheet counts react to piece shapes in ways no bounding-box measure predicts, so every side with
-/// a short and a long free strip end is packed once greedily and the best is kept (a fixed list:
-/// the result does not depend on timing).
-fn best_strip(design: &DesignFile, popts: &PartsOptions, no: &NestOptions) -> Option<Vec<Piece>> {
-    if popts.strip_side.is_some() || popts.strip_free_mm.is_some() {
-        return None;
-    }
-    let mut quick = no.clone();
-    quick.improve_iterations = 0;
-    let tries: Vec<(u32, Option<f64>)> = (0..4u32)
-        .flat_map(|side| [(side, None), (side, Some(STRIP_FREE_LONG_MM))])
-        .collect();
-    // The tries are independent: packed in parallel, compared in their fixed order.
-    let scored: Vec<Option<Scored>> = tries
-        .par_iter()
-        .map(|&(side, free)| {
-            let trial = PartsOptions {
-                strip_side: Some(side),
-                strip_free_mm: free,
-                ..popts.clone()
-            };
-            // A side where some piece cannot be built or fit is simply not a candidate.
-            let p = parts::build(design, &trial).ok()?;
-            let l = nest::nest(&nest_parts_of(&p.pieces), &quick).ok()?;
-            let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
-            Some(((l.report.sheets_used, -sq), p.pieces))
-        })
-        .collect();
-    let mut best: Option<Scored> = None;
-    for (s, p) in scored.into_iter().flatten() {
-        if best
-            .as_ref()
-            .is_none_or(|b| s.0 < b.0.0 || (s.0 == b.0.0 && s.1 < b.0.1 - 1e-12))
-        {
-            best = Some((s, p));
-        }
-    }
-    best.map(|(_, p)| p)
 }

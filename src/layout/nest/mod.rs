@@ -15,10 +15,11 @@
 //! its boundary. jagua-rs works in `f32`, so the engine is given the spacing plus a small slack
 //! ([`slack_mm`]) and the final poses are computed in `f64`.
 //!
-//! Determinism: the same parts, options and seed give the same layout. The time budget only caps the
-//! improvement loop (checked between iterations): when `improve_iterations` all finish within the budget the result does not depend
-//! on the budget or the machine; when the budget cuts the loop short, the report says so
-//! (`budget_exhausted`) and the result depends on how many iterations ran.
+//! Determinism: the same parts, options and seed give the same layout. The improvement loop stops by
+//! counts (`improve_iterations`, `improve_patience` stale tries, or the lower bound reached); the
+//! time budget only caps it (checked between iterations): when the loop ends by its counts the
+//! result does not depend on the budget or the machine; when the budget cuts it short, the report
+//! says so (`budget_exhausted`) and the result depends on how many iterations ran.
 //!
 //! Here: the public types and entry points, and the search state. `engine`: the jagua-rs set-up and
 //! pose queries; `place`: the bottom-left fill; `holes`: part-in-part; `improve`: the reorder loop.
@@ -30,6 +31,7 @@ mod place;
 
 use std::cell::RefCell;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use jagua_rs::entities::{Item, Layout};
@@ -142,8 +144,7 @@ pub struct NestOptions {
     pub sheet: SheetSize,
     /// Machine bed size `[width, height]` (mm): the sheet is clipped to it when given.
     pub bed_mm: Option<[f64; 2]>,
-    /// Minimum gap between any two part outlines, and between a part and the hole it sits in (mm);
-    /// at least kerf + margin.
+    /// Minimum gap between any two part outlines, and between a part and the hole it sits in (mm).
     pub spacing_mm: f64,
     /// Allowed rotations.
     pub rotation: RotationMode,
@@ -156,13 +157,15 @@ pub struct NestOptions {
     pub time_budget: Duration,
     /// How many reorderings the improvement loop tries (0: greedy only).
     pub improve_iterations: usize,
+    /// The improvement loop stops after this many reorderings in a row that score no better.
+    pub improve_patience: usize,
     /// Seed of the improvement loop's random reorderings.
     pub seed: u64,
 }
 
 impl NestOptions {
     /// Defaults for a sheet: 2 mm spacing, quarter turns, part-in-part on, sequential order,
-    /// 20 improvement iterations within 60 s, seed 1.
+    /// 20 improvement iterations within 60 s (6 in a row without gain stop them), seed 1.
     pub fn new(sheet: SheetSize) -> Self {
         NestOptions {
             sheet,
@@ -173,6 +176,7 @@ impl NestOptions {
             order: NestOrder::Sequential,
             time_budget: Duration::from_secs(60),
             improve_iterations: 20,
+            improve_patience: 6,
             seed: 1,
         }
     }
@@ -200,6 +204,27 @@ impl NestOptions {
 /// rounding and the chords of its round offset joins.
 pub fn slack_mm(spacing_mm: f64) -> f64 {
     0.02 + 0.002 * spacing_mm
+}
+
+/// Largest distance (mm) between a part's outline (or a hole's) and the simplified copy the
+/// collision engine is given: the engine's import cost grows with the square of the vertex count,
+/// and the cut paths carry far more vertices than a collision test needs.
+pub const ENGINE_SIMPLIFY_MM: f64 = 0.05;
+
+/// The gap (mm) the collision engine keeps between its simplified outlines: the spacing, the slack,
+/// and the simplification on both sides, so that the real outlines keep the spacing.
+pub fn engine_gap_mm(spacing_mm: f64) -> f64 {
+    spacing_mm + slack_mm(spacing_mm) + 2.0 * ENGINE_SIMPLIFY_MM
+}
+
+/// `ring` simplified for the collision engine: every point within [`ENGINE_SIMPLIFY_MM`] of the
+/// original, either way (Douglas-Peucker only, no short-segment pass).
+pub(crate) fn engine_ring(ring: &Ring) -> Ring {
+    let tol = crate::util::simplify::Tolerance {
+        deviation_mm: 2.0 * ENGINE_SIMPLIFY_MM,
+        min_segment_mm: 0.0,
+    };
+    crate::util::simplify::simplify_with(ring, true, tol).points
 }
 
 /// Where one part goes: `p_sheet = R(rotation_deg) * p_part + translation_mm` (rotation about the
@@ -297,6 +322,31 @@ pub fn nest(parts: &[NestPart], opts: &NestOptions) -> Result<SheetLayouts> {
     Ok(nester.finish(outcome, start.elapsed()))
 }
 
+/// One greedy pass (largest part first, no improvement loop), given up (`None`) as soon as it
+/// needs more sheets than `cap` holds; a finished pass lowers `cap` to its sheet count.
+///
+/// For comparing variants in parallel: a pass given up would have used more sheets than one that
+/// finished, so which passes finish depends on timing but the best of them does not.
+pub fn nest_capped(
+    parts: &[NestPart],
+    opts: &NestOptions,
+    cap: &AtomicUsize,
+) -> Result<Option<SheetLayouts>> {
+    let start = Instant::now();
+    let nester = Nester::new(parts, opts)?;
+    let order = nester.largest_first();
+    let Some(sheets) = nester.greedy_capped(&order, 0, Some(cap))? else {
+        return Ok(None);
+    };
+    cap.fetch_min(sheets.len(), Ordering::Relaxed);
+    let outcome = Outcome {
+        sheets,
+        iterations: 0,
+        budget_exhausted: false,
+    };
+    Ok(Some(nester.finish(outcome, start.elapsed())))
+}
+
 /// A part with its engine item and precomputed rotations.
 struct Prepared {
     item: Arc<Item>,
@@ -366,6 +416,12 @@ impl Nester<'_> {
         (self.usable[2] - self.usable[0]) * (self.usable[3] - self.usable[1])
     }
 
+    /// ceil(total net part area / usable sheet area): no layout uses fewer sheets.
+    fn lower_bound(&self) -> usize {
+        let part_area: f64 = self.prepared.iter().map(|p| p.area_mm2).sum();
+        (part_area / self.usable_area() - 1e-9).ceil().max(0.0) as usize
+    }
+
     /// The public layout and report of the search's outcome.
     fn finish(&self, outcome: Outcome, elapsed: Duration) -> SheetLayouts {
         let Outcome {
@@ -399,7 +455,7 @@ impl Nester<'_> {
             spacing_mm: self.opts.spacing_mm,
             report: NestReport {
                 sheets_used: layouts.len(),
-                lower_bound: (part_area / ua - 1e-9).ceil().max(0.0) as usize,
+                lower_bound: self.lower_bound(),
                 utilisation: layouts.iter().map(|s| s.utilisation).collect(),
                 part_area_mm2: part_area,
                 usable_area_mm2: ua,

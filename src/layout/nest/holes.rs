@@ -5,7 +5,7 @@ use jagua_rs::entities::Layout;
 use jagua_rs::io::ext_repr::{ExtContainer, ExtShape};
 
 use crate::layout::nest::engine::to_ext;
-use crate::layout::nest::{Bin, Nester, Placement, SheetState, engine_ring};
+use crate::layout::nest::{Bin, Nester, Placement, SheetState};
 use crate::util::geom2d::{ring_bbox, ring_signed_area, transform_ring};
 
 impl Nester<'_> {
@@ -33,7 +33,9 @@ impl Nester<'_> {
             .importer
             .import_container(&ExtContainer {
                 id: 1,
-                shape: ExtShape::SimplePolygon(to_ext(&engine_ring(&ring))),
+                // The hole as cut, not simplified: jagua-rs's own container preparation trips its
+                // shape-validity assertion on some simplified holes.
+                shape: ExtShape::SimplePolygon(to_ext(&ring)),
                 zones: vec![],
             })
             // A hole too narrow to survive the spacing offset holds nothing: not an error.

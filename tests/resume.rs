@@ -6,9 +6,10 @@ mod common;
 use std::time::{Duration, Instant};
 
 use buoyant::machine::MachineCatalog;
-use buoyant::machine::grbl_sim::{SimConfig, SimPort};
+use buoyant::machine::grbl_sim::{SimConfig, SimPort, parse_laser_log};
 use buoyant::machine::port::Port;
 use buoyant::machine::stream::{OnError, Program, SendOptions, send};
+use common::seg_dist;
 
 fn machine() -> buoyant::machine::Machine {
     MachineCatalog::new(None).get("generic-grbl-diode").unwrap()
@@ -133,10 +134,6 @@ fn cut_segments(text: &str) -> Vec<([f64; 2], [f64; 2])> {
         pos = to;
     }
     out
-}
-
-fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    common::seg_dist(p, a, b)
 }
 
 /// Points of `segments` (every 0.05 mm and the ends) farther than `eps` mm from every cut of `log`.
@@ -376,15 +373,7 @@ fn the_binary_reports_the_wire_budget_and_resumes_from_its_hint() {
     );
     let mut log = Vec::new();
     for p in [&log1, &log2] {
-        for l in std::fs::read_to_string(p).unwrap().lines() {
-            let v: Vec<f64> = l.split_whitespace().map(|w| w.parse().unwrap()).collect();
-            log.push(buoyant::machine::grbl_sim::LaserCut {
-                line: v[0] as u64,
-                from_mm: [v[1], v[2]],
-                to_mm: [v[3], v[4]],
-                s: v[5],
-            });
-        }
+        log.extend(parse_laser_log(&std::fs::read_to_string(p).unwrap()).unwrap());
     }
     let text = std::fs::read_to_string(&micro).unwrap();
     let missing = uncovered(&cut_segments(&text), &log, 0.0125);

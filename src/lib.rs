@@ -41,6 +41,7 @@ pub mod output;
 pub mod physics;
 pub mod print;
 
+pub mod explore;
 pub mod make;
 pub mod verify;
 

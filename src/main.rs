@@ -21,7 +21,7 @@ use buoyant::machine::{Machine, MachineCatalog};
 use buoyant::make::{MAKE_STAGES, Progress};
 use buoyant::profiles::Catalog;
 
-use buoyant::mesh::pose::parse_vec3;
+use buoyant::mesh::pose::Waterline;
 use buoyant::util::timings::Timings;
 
 /// Print each warning on stderr.
@@ -91,6 +91,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } => frame(&input, &link, sheet, power),
         Command::Ports => list_ports(),
         Command::Print(a) => print(a),
+        Command::Explore(a) => explore(a),
         Command::Design(a) => design(a, &Progress::new(false, 0)),
         Command::Verify(a) => verify(a),
         Command::Make(a) => make(a),
@@ -295,19 +296,9 @@ fn print(a: PrintArgs) -> anyhow::Result<ExitCode> {
 
 /// `buoyant design`; its printing goes round `progress` (the bar of `make`, hidden otherwise).
 fn design(a: DesignArgs, progress: &Progress) -> anyhow::Result<ExitCode> {
-    let opts = buoyant::design::DesignOptions {
-        model: a.pose.model(None)?,
-        material: a.material,
-        thickness_mm: a.thickness,
-        slice_dir: parse_vec3(&a.slice_dir, "--slice-dir")?,
-        wall_mm: a.wall,
-        overlap_mm: a.overlap,
-        pixel_mm: a.pixel,
-        load: a.load,
-        bolt: a.bolt,
-        cast: a.cast,
-        out: a.out.clone(),
-    };
+    let opts = a
+        .stack
+        .design_options(a.pose.model(None)?, a.pixel, a.load, &a.out)?;
     let mut t = Timings::start();
     let d = buoyant::design::design(&a.pose.mesh, &opts, &mut t)?;
     let summary = d.summary();
@@ -334,6 +325,44 @@ fn design(a: DesignArgs, progress: &Progress) -> anyhow::Result<ExitCode> {
     }
     if a.timings {
         eprint!("{}", t.render());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `buoyant explore`: the waterline sweep (explore.png, explore.json) or the orientation ranking.
+fn explore(a: ExploreArgs) -> anyhow::Result<ExitCode> {
+    let design = a.stack.design_options(
+        a.pose.model(None)?,
+        a.pixel,
+        buoyant::design::load::LoadKind::None,
+        &a.out,
+    )?;
+    let opts = buoyant::explore::ExploreOptions { design };
+    let mesh = &a.pose.mesh;
+    let (json, text) = if let Some(n) = a.orientations {
+        let w = a.pose.waterline()?.unwrap_or(Waterline::Fraction(0.40));
+        let r = buoyant::explore::rank::rank_orientations(mesh, &opts, n, w)?;
+        (serde_json::to_string_pretty(&r)?, r.render())
+    } else {
+        let sweep = buoyant::explore::Sweep::parse(&a.waterlines)?;
+        let r = buoyant::explore::explore(mesh, &opts, &sweep.values())?;
+        std::fs::create_dir_all(&a.out)
+            .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
+        let png = buoyant::explore::chart::explore_png(&r)?;
+        buoyant::util::fsutil::write_atomic(&a.out.join("explore.png"), &png)?;
+        let json = serde_json::to_string_pretty(&r)?;
+        buoyant::util::fsutil::write_atomic(&a.out.join("explore.json"), json.as_bytes())?;
+        let text = format!(
+            "{}wrote {} and explore.json\n",
+            r.render(),
+            a.out.join("explore.png").display()
+        );
+        (json, text)
+    };
+    if a.json {
+        println!("{json}");
+    } else {
+        print!("{text}");
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -29,6 +29,7 @@ const RANKS: &[(&str, u32)] = &[
     ("machine", 8),
     ("verify", 9),
     ("make", 9),
+    ("explore", 9),
     // The binary's flags, used by main.rs only; the library never sees them.
     ("cli", 10),
 ];

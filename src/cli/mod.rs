@@ -4,6 +4,9 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+mod explore;
+pub(crate) use explore::ExploreArgs;
+
 use buoyant::mesh::Units;
 use buoyant::mesh::pose::{Orientation, PoseSpec, Waterline, parse_vec3};
 
@@ -88,6 +91,9 @@ pub(crate) enum Command {
     /// Hollow a model for 3D printing so it floats in the pose: writes OUT/hollowed.stl (outer
     /// surface plus inward-facing void surfaces) and OUT/report.json.
     Print(PrintArgs),
+    /// Where a model can float: sweep the waterline for a pose (mass range, which loading works,
+    /// best GM, why not) or rank up-directions with --orientations; writes OUT/explore.png.
+    Explore(ExploreArgs),
     /// Slice a model into plywood layers and hollow them (the LP) so the stack floats in the pose,
     /// watertight: writes OUT/design.json.
     Design(DesignArgs),
@@ -269,10 +275,9 @@ pub(crate) struct PrintArgs {
     pub(crate) timings: bool,
 }
 
-#[derive(Args)]
-pub(crate) struct DesignArgs {
-    #[command(flatten)]
-    pub(crate) pose: PoseArgs,
+/// The layer stack and loading profiles, shared by `design`, `make` and `explore`.
+#[derive(Args, Clone)]
+pub(crate) struct StackArgs {
     /// Sheet material profile (see profiles/): sets density and thickness.
     #[arg(long, default_value = "plywood-3mm")]
     pub(crate) material: String,
@@ -288,18 +293,51 @@ pub(crate) struct DesignArgs {
     /// Minimum overlap between neighbouring layers T_overlap (mm); must not exceed --wall.
     #[arg(long, allow_negative_numbers = true, default_value_t = 4.0)]
     pub(crate) overlap: f64,
+    /// Bolt profile for embedded bolts (see profiles/: M8x40, M10x50).
+    #[arg(long, default_value = "M8x40")]
+    pub(crate) bolt: String,
+    /// Casting material profile for a cast pocket (see profiles/: cement, lead-shot).
+    #[arg(long, default_value = "cement")]
+    pub(crate) cast: String,
+}
+
+impl StackArgs {
+    /// The design request these flags make, with the model, pixel size (mm), loading and folder.
+    pub(crate) fn design_options(
+        &self,
+        model: buoyant::physics::analyze::AnalyzeOptions,
+        pixel_mm: f64,
+        load: buoyant::design::load::LoadKind,
+        out: &std::path::Path,
+    ) -> anyhow::Result<buoyant::design::DesignOptions> {
+        Ok(buoyant::design::DesignOptions {
+            model,
+            material: self.material.clone(),
+            thickness_mm: self.thickness,
+            slice_dir: parse_vec3(&self.slice_dir, "--slice-dir")?,
+            wall_mm: self.wall,
+            overlap_mm: self.overlap,
+            pixel_mm,
+            load,
+            bolt: self.bolt.clone(),
+            cast: self.cast.clone(),
+            out: out.to_path_buf(),
+        })
+    }
+}
+
+#[derive(Args)]
+pub(crate) struct DesignArgs {
+    #[command(flatten)]
+    pub(crate) pose: PoseArgs,
+    #[command(flatten)]
+    pub(crate) stack: StackArgs,
     /// Pixel size of the fill variables (mm).
     #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     pub(crate) pixel: f64,
     /// Dense loading: none (hollowing only), bolts, cast, or auto (the first feasible of those).
     #[arg(long, value_enum, default_value = "none")]
     pub(crate) load: buoyant::design::load::LoadKind,
-    /// Bolt profile for --load bolts (see profiles/: M8x40, M10x50).
-    #[arg(long, default_value = "M8x40")]
-    pub(crate) bolt: String,
-    /// Casting material profile for --load cast (see profiles/: cement, lead-shot).
-    #[arg(long, default_value = "cement")]
-    pub(crate) cast: String,
     /// Output folder (design.json is written there).
     #[arg(long)]
     pub(crate) out: PathBuf,

@@ -15,22 +15,22 @@ pub mod bolts;
 pub mod cast;
 pub mod load;
 pub mod pixels;
+pub mod prepare;
 pub mod regions;
 pub mod slice;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use crate::design::load::{DesignContext, LoadKind, LoadReport, MassSum, Plan};
-use crate::design::pixels::{FillGrid, LayerCut, cut_layers_with};
+use crate::design::pixels::{LayerCut, cut_layers_with};
+pub use crate::design::prepare::DesignOptions;
+use crate::design::prepare::Prepared;
 use crate::design::regions::Regions;
 use crate::design::slice::Slices;
-use crate::mesh::pose;
-use crate::mesh::{self, Mesh};
-use crate::physics::analyze::AnalyzeOptions;
-use crate::physics::hydrostatics::{Hydrostatics, hydrostatics, solid_mass};
-use crate::physics::lp::{Infeasible, PointMass, Target};
+use crate::physics::hydrostatics::{Hydrostatics, hydrostatics};
+use crate::physics::lp::Infeasible;
 use crate::physics::report::{DesignReport, Process, explain};
 use crate::profiles::Catalog;
 use crate::util::geom2d::{MultiPolygon, ring_moments};
@@ -39,53 +39,6 @@ use crate::{Error, Result};
 
 /// Format version of `design.json`.
 pub const DESIGN_VERSION: u32 = 1;
-
-/// What to design.
-#[derive(Debug, Clone)]
-pub struct DesignOptions {
-    /// Mesh units, pose, waterline and fluid density (`density_g_cm3` is ignored).
-    pub model: AnalyzeOptions,
-    /// Sheet material profile name.
-    pub material: String,
-    /// Measured sheet thickness overriding the profile's (mm).
-    pub thickness_mm: Option<f64>,
-    /// Slice direction in the posed frame (need not be unit).
-    pub slice_dir: [f64; 3],
-    /// Minimum side wall T_wall (mm).
-    pub wall_mm: f64,
-    /// Minimum overlap between neighbouring layers T_overlap (mm), <= T_wall.
-    pub overlap_mm: f64,
-    /// Pixel size of the fill variables (mm).
-    pub pixel_mm: f64,
-    /// Dense loading to use (`--load`).
-    pub load: LoadKind,
-    /// Bolt profile for `--load bolts` (`--bolt`).
-    pub bolt: String,
-    /// Casting material profile for `--load cast` (`--cast`).
-    pub cast: String,
-    /// Output folder for design.json.
-    pub out: PathBuf,
-}
-
-impl DesignOptions {
-    /// The command's defaults for `model`, writing to `out`: 1/8 in plywood sliced along z, 6 mm
-    /// walls, 4 mm overlaps, 2 mm pixels, no loading (M8x40 bolts and cement when asked).
-    pub fn new(model: AnalyzeOptions, out: &Path) -> DesignOptions {
-        DesignOptions {
-            model,
-            material: "plywood-3mm".into(),
-            thickness_mm: None,
-            slice_dir: [0.0, 0.0, 1.0],
-            wall_mm: 6.0,
-            overlap_mm: 4.0,
-            pixel_mm: 2.0,
-            load: LoadKind::None,
-            bolt: "M8x40".into(),
-            cast: "cement".into(),
-            out: out.to_path_buf(),
-        }
-    }
-}
 
 /// One layer of the design, in its layer frame (mm).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -180,78 +133,39 @@ pub struct DesignFile {
 
 /// Run the design; writes `OUT/design.json` atomically and returns its content.
 pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Result<DesignFile> {
-    let sheet = Catalog::new(None).sheet(&opts.material)?;
-    let t = opts.thickness_mm.unwrap_or(sheet.thickness_mm);
-    if !(t > 0.0 && t.is_finite()) {
-        return Err(Error::Invalid(format!(
-            "--thickness {t} must be a positive thickness in mm"
-        )));
-    }
-    crate::design::regions::validate_thicknesses(opts.wall_mm, opts.overlap_mm)?;
-    let rho = sheet.density_g_cm3;
     let m = &opts.model;
     let Some(w) = m.waterline else {
         return Err(Error::Invalid("give --waterline (e.g. 40% or 35mm)".into()));
     };
-    let loaded = mesh::load(path, &m.load)?;
-    let posed = pose::pose_file(&loaded.mesh, &m.pose, path)?;
-    let h = w.resolve_mm(posed.height_mm());
-    timings.lap("load + pose");
-    let slices = slice::slice(
-        posed.mesh().vertices(),
-        posed.mesh().faces(),
-        opts.slice_dir,
-        t,
-    )?;
-    timings.lap("slice");
-    let (stack, hs, mesh_hs) = sliced_hydrostatics(&slices, posed.mesh(), h)?;
-    let target = Target {
-        mass_g: hs.displaced_volume_mm3 * m.fluid_density_g_cm3 / 1000.0,
-        center_xy_mm: [hs.center_of_buoyancy_mm[0], hs.center_of_buoyancy_mm[1]],
-        metacenter_z_mm: hs.metacenter_z_mm,
-    };
+    let prep = Prepared::new(path, opts, timings)?;
+    let (sheet, t, rho) = (&prep.sheet, prep.thickness_mm, prep.sheet.density_g_cm3);
+    let (slices, regions, grid) = (&prep.slices, &prep.regions, &prep.grid);
+    let h = w.resolve_mm(prep.posed.height_mm());
+    let (hs, target) = prep.target_at(h)?;
+    let mesh_hs = hydrostatics(prep.posed.mesh(), h);
     timings.lap("sliced hydrostatics");
-    let regions = Regions::new(&slices, opts.wall_mm, opts.overlap_mm)?;
-    timings.lap("watertight regions");
-    let grid = FillGrid::new(&slices, &regions, opts.pixel_mm, rho)?;
-    timings.lap("pixels");
-    let solid = solid_mass(&stack, rho);
-    let ctx = DesignContext {
-        path,
-        slices: &slices,
-        regions: &regions,
-        grid: &grid,
-        solid: PointMass {
-            mass_g: solid.mass_g,
-            centroid_mm: solid.center_of_gravity_mm,
-        },
-        target,
-        wood_density_g_cm3: rho,
-        thickness_mm: t,
-        wall_mm: opts.wall_mm,
-        overlap_mm: opts.overlap_mm,
-    };
+    let ctx = prep.context(target);
     let plan = plan_load(&ctx, opts)?;
     timings.lap("LP");
     let sol = &plan.solution;
-    let cuts = cut_layers_with(&slices, &regions, &grid, &plan.removed, &plan.extra)?;
+    let cuts = cut_layers_with(slices, regions, grid, &plan.removed, &plan.extra)?;
     timings.lap("round + cut-outs");
     let frame = slices.frame();
-    let (layers, total) = layer_designs(&slices, &regions, cuts, &plan, rho, t);
+    let (layers, total) = layer_designs(slices, regions, cuts, &plan, rho, t);
     let (mass, cg) = (total.mass_g, total.point().centroid_mm);
     let report = DesignReport::new(&target, hs.center_of_buoyancy_mm, mass, cg, sol);
     let file = DesignFile {
         version: DESIGN_VERSION,
         name: model_name(path),
         mesh: path.display().to_string(),
-        mesh_warnings: loaded.warnings.clone(),
+        mesh_warnings: prep.loaded.warnings.clone(),
         material: sheet.name.clone(),
         density_g_cm3: rho,
         density_std_g_cm3: sheet.density_std_g_cm3,
         fluid_density_g_cm3: m.fluid_density_g_cm3,
-        rotation: posed.rotation(),
-        scale: posed.scale(),
-        posed_height_mm: posed.height_mm(),
+        rotation: prep.posed.rotation(),
+        scale: prep.posed.scale(),
+        posed_height_mm: prep.posed.height_mm(),
         waterline_mm: h,
         frame: SliceFrame {
             n: frame.n(),
@@ -273,25 +187,6 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     crate::util::fsutil::write_atomic(&opts.out.join("design.json"), json.as_bytes())?;
     timings.lap("write design.json");
     Ok(file)
-}
-
-/// The object as sliced: its stack of prisms as a mesh, that mesh's hydrostatics at waterline
-/// `h` (mm), and the input mesh's for comparison. Fails when nothing of the stack is under water.
-fn sliced_hydrostatics(
-    slices: &Slices,
-    mesh: &Mesh,
-    h: f64,
-) -> Result<(Mesh, Hydrostatics, Hydrostatics)> {
-    let (sv, sf) = slices.to_mesh()?;
-    let (stack, _) = Mesh::from_indexed(sv, sf, Path::new("<sliced object>"))?;
-    let hs = hydrostatics(&stack, h);
-    let mesh_hs = hydrostatics(mesh, h);
-    if hs.displaced_volume_mm3 <= 0.0 {
-        return Err(Error::Invalid(format!(
-            "--waterline {h:.3} mm leaves nothing of the sliced object under water"
-        )));
-    }
-    Ok((stack, hs, mesh_hs))
 }
 
 /// The layers of the design from their cuts, and the mass properties of the object as cut (the
@@ -354,12 +249,7 @@ fn plan_load(ctx: &DesignContext, opts: &DesignOptions) -> Result<Plan> {
     };
     let mut why: Vec<(LoadKind, Infeasible)> = Vec::new();
     for &kind in kinds {
-        let got = match kind {
-            LoadKind::None | LoadKind::Auto => ctx.hollow_only()?,
-            LoadKind::Bolts => crate::design::bolts::plan(ctx, &catalog.bolt(&opts.bolt)?)?,
-            LoadKind::Cast => crate::design::cast::plan(ctx, &catalog.cast(&opts.cast)?)?,
-        };
-        match got {
+        match plan_kind(ctx, kind, &catalog, opts)? {
             Ok(plan) => return Ok(plan),
             Err(w) => why.push((kind, w)),
         }
@@ -385,6 +275,21 @@ fn plan_load(ctx: &DesignContext, opts: &DesignOptions) -> Result<Plan> {
         ctx.path.display(),
         text.join("; ")
     )))
+}
+
+/// The plan of one loading strategy (`Auto` and `None` both mean hollowing only), with the bolt
+/// and casting profiles `opts` names.
+pub fn plan_kind(
+    ctx: &DesignContext,
+    kind: LoadKind,
+    catalog: &Catalog,
+    opts: &DesignOptions,
+) -> Result<std::result::Result<Plan, Infeasible>> {
+    match kind {
+        LoadKind::None | LoadKind::Auto => ctx.hollow_only(),
+        LoadKind::Bolts => crate::design::bolts::plan(ctx, &catalog.bolt(&opts.bolt)?),
+        LoadKind::Cast => crate::design::cast::plan(ctx, &catalog.cast(&opts.cast)?),
+    }
 }
 
 /// The command-line name of a load kind.

@@ -129,6 +129,8 @@ pub struct FillSolution {
     pub band_rounds: usize,
     /// Wall time of the solve (ms).
     pub solve_ms: f64,
+    /// GM = z_M - z_G of the LP optimum before rounding (mm): the best this problem allows.
+    pub gm_mm: f64,
 }
 
 /// Why there is no design.
@@ -209,6 +211,11 @@ pub fn solve(p: &FillProblem) -> Result<std::result::Result<FillSolution, Infeas
         .iter()
         .filter(|&&v| v > FRAC_EPS && v < 1.0 - FRAC_EPS)
         .count();
+    let (_, g) = mass_properties(p, &values);
+    let gm = p.target.metacenter_z_mm - g[2];
+    if gm <= 0.0 {
+        return Ok(Err(Infeasible::Unstable { best_gm_mm: gm }));
+    }
     let sol = FillSolution {
         values,
         fractional,
@@ -216,12 +223,8 @@ pub fn solve(p: &FillProblem) -> Result<std::result::Result<FillSolution, Infeas
         strategy,
         band_rounds: rounds,
         solve_ms: start.elapsed().as_secs_f64() * 1e3,
+        gm_mm: gm,
     };
-    let (_, g) = mass_properties(p, &sol.values);
-    let gm = p.target.metacenter_z_mm - g[2];
-    if gm <= 0.0 {
-        return Ok(Err(Infeasible::Unstable { best_gm_mm: gm }));
-    }
     Ok(Ok(sol))
 }
 
@@ -314,6 +317,30 @@ fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<O
             rhs[2] -= c[0] * c[2] * base[i];
         }
     }
+    // microlp can hit a numerically singular basis on degenerate problems (the casting LP has
+    // wood and cast columns at the same pixels). Retrying with the costs nudged by a few parts in
+    // 1e9, deterministically, takes another pivot path; the first try is the unperturbed problem.
+    let mut last = None;
+    for attempt in 0..4 {
+        match simplex_once(p, f, free, base, rhs, attempt) {
+            Ok(v) => return Ok(Some(v)),
+            Err(ResolutionError::Infeasible) => return Ok(None),
+            Err(e) => last = Some(e),
+        }
+    }
+    let e = last.expect("a failed attempt recorded its error");
+    Err(Error::Invalid(format!("the LP solver failed: {e}")))
+}
+
+/// One simplex solve of [`simplex`]'s problem, the costs perturbed by `attempt` (0: none).
+fn simplex_once(
+    p: &FillProblem,
+    f: &Frame,
+    free: &[usize],
+    base: &[f64],
+    rhs: [f64; 3],
+    attempt: u64,
+) -> std::result::Result<Vec<f64>, ResolutionError> {
     let mut vars = ProblemVariables::new();
     let xs: Vec<_> = free
         .iter()
@@ -327,7 +354,7 @@ fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<O
     ];
     for (j, &i) in free.iter().enumerate() {
         let c = f.coords(&p.vars[i]);
-        obj.add_mul(c[0] * c[3], xs[j]);
+        obj.add_mul(c[0] * c[3] + jitter(j, attempt), xs[j]);
         rows[0].add_mul(c[0], xs[j]);
         rows[1].add_mul(c[0] * c[1], xs[j]);
         rows[2].add_mul(c[0] * c[2], xs[j]);
@@ -341,25 +368,43 @@ fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<O
     for row in &p.extra {
         let mut e = Expression::default();
         let mut rhs = row.rhs;
+        let mut terms = 0;
         for &(i, c) in &row.terms {
             match slot.get(&i) {
-                Some(&j) => e.add_mul(c, xs[j]),
+                Some(&j) if c != 0.0 => {
+                    e.add_mul(c, xs[j]);
+                    terms += 1;
+                }
+                Some(_) => {}
                 None => rhs -= c * base[i],
             }
         }
+        // A row with no free term is a fixed fact; handed to the simplex as an empty row it makes
+        // its basis singular.
+        if terms == 0 {
+            if rhs < -1e-9 * row.rhs.abs().max(1.0) {
+                return Err(ResolutionError::Infeasible);
+            }
+            continue;
+        }
         model.add_constraint(e.leq(rhs));
     }
-    match model.solve() {
-        Ok(s) => {
-            let mut out = base.to_vec();
-            for (j, &i) in free.iter().enumerate() {
-                out[i] = s.value(xs[j]).clamp(0.0, 1.0);
-            }
-            Ok(Some(out))
-        }
-        Err(ResolutionError::Infeasible) => Ok(None),
-        Err(e) => Err(Error::Invalid(format!("the LP solver failed: {e}"))),
+    let s = model.solve()?;
+    let mut out = base.to_vec();
+    for (j, &i) in free.iter().enumerate() {
+        out[i] = s.value(xs[j]).clamp(0.0, 1.0);
     }
+    Ok(out)
+}
+
+/// A deterministic cost nudge of about 1e-9 for column `j` on retry `attempt` (0 on the first try).
+fn jitter(j: usize, attempt: u64) -> f64 {
+    if attempt == 0 {
+        return 0.0;
+    }
+    let mut h = (j as u64 ^ (attempt << 32)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    h ^= h >> 29;
+    (h % 1000) as f64 * 1e-12 * attempt as f64
 }
 
 /// Round each value at 0.5 (Eq. 11 survives: at most one of a set summing to <= 1 exceeds 0.5).

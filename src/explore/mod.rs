@@ -1,0 +1,597 @@
+//! `buoyant explore`: where a model can float. For one orientation it sweeps the waterline and says,
+//! per waterline, how light hollowing can make the object, whether plywood alone, bolts or casting
+//! meet the request, the best GM and why nothing works; with `--orientations` it ranks up-directions.
+//!
+//! The pose is prepared once ([`Prepared`]: mesh, slices, regions, pixels) and every waterline only
+//! re-runs the hydrostatics of the sliced object and the LPs, at coarse pixels (default 8 mm: the
+//! GM stays within a few hundredths of a millimetre of the 2 mm design, at a tenth of the time).
+
+pub mod chart;
+pub mod orient;
+pub mod rank;
+
+use std::path::Path;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::design::load::{DesignContext, LoadKind, Plan};
+use crate::design::pixels::FillGrid;
+use crate::design::prepare::Prepared;
+use crate::design::{DesignOptions, plan_kind};
+use crate::physics::lp::Infeasible;
+use crate::physics::report::{Process, explain};
+use crate::profiles::Catalog;
+use crate::util::timings::Timings;
+use crate::{Error, Result};
+
+/// Default pixel size of the sweep (mm).
+pub const DEFAULT_PIXEL_MM: f64 = 8.0;
+/// Largest pixel the bolt strategy is asked at (mm): a bolt needs whole pixels around its hole
+/// in every layer it spans, and 8 mm pixels along Spot's walls leave no such room where 4 mm and
+/// `design`'s 2 mm do.
+pub const BOLT_PIXEL_MM: f64 = 4.0;
+
+/// The waterlines of a sweep, in percent of the posed height: `from..=to` by `step`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sweep {
+    /// First waterline (% of the height).
+    pub from_pct: f64,
+    /// Last waterline (% of the height), included when the steps land on it.
+    pub to_pct: f64,
+    /// Step (% of the height).
+    pub step_pct: f64,
+}
+
+impl Default for Sweep {
+    /// 5 % to 95 % in 5 % steps: 19 waterlines.
+    fn default() -> Sweep {
+        Sweep {
+            from_pct: 5.0,
+            to_pct: 95.0,
+            step_pct: 5.0,
+        }
+    }
+}
+
+impl Sweep {
+    /// Parse `A..B/STEP` (percent of the height; `%` signs allowed), e.g. `10..90/2.5`.
+    pub fn parse(text: &str) -> Result<Sweep> {
+        let bad = |why: &str| {
+            Error::Invalid(format!(
+                "--waterlines {text:?}: {why}; write FROM..TO/STEP in percent of the height, e.g. 5..95/5"
+            ))
+        };
+        let t = text.replace('%', "");
+        let (range, step) = t.split_once('/').ok_or_else(|| bad("no /STEP"))?;
+        let (a, b) = range.split_once("..").ok_or_else(|| bad("no FROM..TO"))?;
+        let num = |s: &str| s.trim().parse::<f64>().map_err(|_| bad("not a number"));
+        let sweep = Sweep {
+            from_pct: num(a)?,
+            to_pct: num(b)?,
+            step_pct: num(step)?,
+        };
+        let ok_pct = |v: f64| v.is_finite() && v > 0.0 && v < 100.0;
+        if !(ok_pct(sweep.from_pct) && ok_pct(sweep.to_pct)) {
+            return Err(bad("FROM and TO must lie strictly between 0 and 100"));
+        }
+        if sweep.to_pct < sweep.from_pct {
+            return Err(bad("TO is below FROM"));
+        }
+        if !(sweep.step_pct.is_finite() && sweep.step_pct > 0.0) {
+            return Err(bad("STEP must be positive"));
+        }
+        if sweep.values().len() > 1000 {
+            return Err(bad("more than 1000 waterlines"));
+        }
+        Ok(sweep)
+    }
+
+    /// The waterlines (% of the height), rounded to 1e-9 so steps of 0.1 land on their ends.
+    pub fn values(&self) -> Vec<f64> {
+        let n = ((self.to_pct - self.from_pct) / self.step_pct + 1e-9).floor() as usize;
+        (0..=n.min(100_000))
+            .map(|k| {
+                let v = self.from_pct + k as f64 * self.step_pct;
+                (v * 1e9).round() / 1e9
+            })
+            .collect()
+    }
+}
+
+/// What to explore: the design settings (pose, material, walls, bolt and cast profiles, and
+/// `pixel_mm`, the sweep's resolution); their waterline, load and output folder are not used.
+#[derive(Debug, Clone)]
+pub struct ExploreOptions {
+    /// Design settings.
+    pub design: DesignOptions,
+}
+
+/// One waterline of a sweep. Masses in g, lengths in mm.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WaterlineVerdict {
+    /// Waterline (% of the posed height).
+    pub waterline_pct: f64,
+    /// Waterline above the lowest point (mm).
+    pub waterline_mm: f64,
+    /// Mass with every cuttable pixel removed: the lightest hollowing makes it (g).
+    pub min_mass_g: f64,
+    /// Mass of the solid plywood object (g).
+    pub solid_mass_g: f64,
+    /// Mass it must have: the displaced fluid (g).
+    pub target_mass_g: f64,
+    /// Whether hollowing alone meets the request.
+    pub plywood: bool,
+    /// Whether embedded bolts make it work where plywood alone does not (not tried where
+    /// plywood alone works).
+    pub bolts: bool,
+    /// Whether a cast pocket makes it work where plywood alone does not (likewise).
+    pub cast: bool,
+    /// The best GM over the loadings that work (mm); `None` when none does.
+    pub gm_mm: Option<f64>,
+    /// Why nothing works (one clause per loading); `None` when something does.
+    pub reason: Option<String>,
+    /// The loading `design --load auto` would take: the first that works of none, bolts, cast.
+    pub load: Option<LoadKind>,
+    /// Best GM per loading (mm), `None` where it does not work.
+    pub gm_plywood_mm: Option<f64>,
+    /// See `gm_plywood_mm`.
+    pub gm_bolts_mm: Option<f64>,
+    /// See `gm_plywood_mm`.
+    pub gm_cast_mm: Option<f64>,
+    /// Bolts the bolt design embeds (0 when bolts do not work).
+    pub bolt_count: usize,
+    /// Their mass (g).
+    pub bolt_mass_g: f64,
+    /// Mass of material the cast design pours (g; 0 when casting does not work).
+    pub cast_mass_g: f64,
+    /// Why each loading does not work (`None` where it does).
+    pub reasons: Reasons,
+}
+
+/// Why each loading fails at one waterline: the text `design` would print (`None`: it works).
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct Reasons {
+    /// Plywood alone.
+    pub plywood: Option<String>,
+    /// Embedded bolts.
+    pub bolts: Option<String>,
+    /// A cast pocket.
+    pub cast: Option<String>,
+    /// Short codes of the same (`too_heavy`, `too_light`, `cannot_center`, `unstable`,
+    /// `no_room`, and `not_needed` for a loading not tried because plywood alone works), in the
+    /// order plywood, bolts, cast; empty where a loading works.
+    pub codes: [String; 3],
+}
+
+/// Contiguous waterline intervals where a loading works, `[from_pct, to_pct]` (the sweep's
+/// waterlines at both ends).
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct Intervals {
+    /// Plywood alone (no loading).
+    pub none: Vec<[f64; 2]>,
+    /// Embedded bolts.
+    pub bolts: Vec<[f64; 2]>,
+    /// A cast pocket.
+    pub cast: Vec<[f64; 2]>,
+}
+
+/// The sweep as `explore --json` prints it.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExploreReport {
+    /// The mesh file.
+    pub mesh: String,
+    /// The up-direction in the model frame (unit), when the pose gave one.
+    pub up: Option<[f64; 3]>,
+    /// Height of the posed model (mm).
+    pub posed_height_mm: f64,
+    /// One entry per waterline, bottom to top.
+    pub waterlines: Vec<WaterlineVerdict>,
+    /// Where each loading works.
+    pub intervals: Intervals,
+    /// Pixel size of the LPs (mm).
+    pub pixel_mm: f64,
+    /// Wall time of the sweep, preparation included (ms).
+    pub wall_ms: f64,
+}
+
+/// One pose, prepared: ask it any waterline.
+pub struct Explorer {
+    prep: Prepared,
+    /// Pixels for the bolt strategy, when finer than the sweep's.
+    bolt_grid: Option<FillGrid>,
+    opts: DesignOptions,
+    catalog: Catalog,
+    prepare_ms: f64,
+}
+
+impl Explorer {
+    /// Load, pose, slice and pixelate the mesh at `opts.design.pixel_mm`; checks the bolt and
+    /// casting profiles exist.
+    pub fn new(path: &Path, opts: &ExploreOptions) -> Result<Explorer> {
+        let start = Instant::now();
+        let catalog = Catalog::new(None);
+        catalog.bolt(&opts.design.bolt)?;
+        catalog.cast(&opts.design.cast)?;
+        let prep = Prepared::new(path, &opts.design, &mut Timings::start())?;
+        let bolt_grid = if opts.design.pixel_mm > BOLT_PIXEL_MM {
+            Some(FillGrid::new(
+                &prep.slices,
+                &prep.regions,
+                BOLT_PIXEL_MM,
+                prep.sheet.density_g_cm3,
+            )?)
+        } else {
+            None
+        };
+        Ok(Explorer {
+            prep,
+            bolt_grid,
+            opts: opts.design.clone(),
+            catalog,
+            prepare_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    /// Height of the posed model (mm).
+    pub fn posed_height_mm(&self) -> f64 {
+        self.prep.posed.height_mm()
+    }
+
+    /// The prepared pose (mesh, slices, regions, pixels).
+    pub fn prepared(&self) -> &Prepared {
+        &self.prep
+    }
+
+    /// Wall time of the preparation (ms).
+    pub fn prepare_ms(&self) -> f64 {
+        self.prepare_ms
+    }
+
+    /// The verdict at waterline `h_mm` above the lowest point.
+    pub fn at(&self, h_mm: f64) -> Result<WaterlineVerdict> {
+        let height = self.posed_height_mm();
+        if !(h_mm.is_finite() && h_mm > 0.0 && h_mm < height) {
+            return Err(Error::Invalid(format!(
+                "waterline {h_mm} mm must lie strictly between 0 and the posed height {height:.3} mm"
+            )));
+        }
+        let (_, target) = self.prep.target_at(h_mm)?;
+        let ctx = self.prep.context(target);
+        let plywood = plan_kind(&ctx, LoadKind::None, &self.catalog, &self.opts)?;
+        // Loading only adds mass (steel and cement are denser than the wood they replace), so a
+        // request too heavy for plywood is too heavy for every loading; and where plywood alone
+        // works no loading is needed. Only the rest pays for the bolt and casting plans.
+        let (bolts, cast) = match &plywood {
+            Ok(_) => (None, None),
+            Err(w @ Infeasible::TooHeavy { .. }) => (Some(Err(w.clone())), Some(Err(w.clone()))),
+            Err(_) => {
+                let bolt_ctx = DesignContext {
+                    grid: self.bolt_grid.as_ref().unwrap_or(&self.prep.grid),
+                    ..self.prep.context(target)
+                };
+                let (b, c) = rayon::join(
+                    || plan_kind(&bolt_ctx, LoadKind::Bolts, &self.catalog, &self.opts),
+                    || plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts),
+                );
+                (Some(b?), Some(c?))
+            }
+        };
+        let outcome = [
+            (LoadKind::None, Some(plywood)),
+            (LoadKind::Bolts, bolts),
+            (LoadKind::Cast, cast),
+        ];
+        Ok(verdict(
+            h_mm,
+            height,
+            self.prep.lightest_g(),
+            self.prep.solid.mass_g,
+            target.mass_g,
+            &outcome,
+        ))
+    }
+
+    /// Every waterline of `pcts` (% of the height), in parallel; stops early with an error when
+    /// `cancel` turns true.
+    pub fn sweep(&self, pcts: &[f64], cancel: &(dyn Fn() -> bool + Sync)) -> Result<ExploreReport> {
+        let start = Instant::now();
+        let height = self.posed_height_mm();
+        let got: Vec<Result<WaterlineVerdict>> = pcts
+            .par_iter()
+            .map(|&p| {
+                if cancel() {
+                    return Err(Error::Invalid("explore cancelled".into()));
+                }
+                let mut v = self.at(p / 100.0 * height)?;
+                v.waterline_pct = p;
+                Ok(v)
+            })
+            .collect();
+        let waterlines = got.into_iter().collect::<Result<Vec<_>>>()?;
+        Ok(ExploreReport {
+            mesh: self.prep.path.display().to_string(),
+            up: match self.opts.model.pose.orientation {
+                crate::mesh::pose::Orientation::Up(u) => Some(unit(u)),
+                _ => None,
+            },
+            posed_height_mm: height,
+            intervals: intervals(&waterlines),
+            waterlines,
+            pixel_mm: self.opts.pixel_mm,
+            wall_ms: self.prepare_ms + start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+}
+
+/// `v` scaled to unit length (unchanged when zero).
+fn unit(v: [f64; 3]) -> [f64; 3] {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if n > 0.0 { v.map(|x| x / n) } else { v }
+}
+
+/// The verdict from the three loadings' outcomes.
+fn verdict(
+    h_mm: f64,
+    height_mm: f64,
+    min_mass_g: f64,
+    solid_mass_g: f64,
+    target_mass_g: f64,
+    outcome: &[(LoadKind, Option<std::result::Result<Plan, Infeasible>>)],
+) -> WaterlineVerdict {
+    let gm = |k: LoadKind| {
+        outcome
+            .iter()
+            .find(|(kind, _)| *kind == k)
+            .and_then(|(_, r)| r.as_ref()?.as_ref().ok())
+            .map(|p| p.solution.gm_mm)
+    };
+    let (gp, gb, gc) = (gm(LoadKind::None), gm(LoadKind::Bolts), gm(LoadKind::Cast));
+    let plan_of = |k: LoadKind| {
+        outcome
+            .iter()
+            .find(|(kind, _)| *kind == k)
+            .and_then(|(_, r)| r.as_ref()?.as_ref().ok())
+    };
+    let why = |(kind, r): &(LoadKind, Option<std::result::Result<Plan, Infeasible>>)| match r {
+        None => Some((
+            *kind,
+            "not needed: plywood alone works here".to_string(),
+            "not_needed".to_string(),
+        )),
+        Some(r) => r.as_ref().err().map(|w| {
+            let process = match kind {
+                LoadKind::Bolts => Process::Bolts,
+                LoadKind::Cast => Process::Cast,
+                _ => Process::Plywood,
+            };
+            (*kind, explain(w, process), code(w))
+        }),
+    };
+    let whys: Vec<(LoadKind, String, String)> = outcome.iter().filter_map(why).collect();
+    let text_of = |k: LoadKind| {
+        whys.iter()
+            .find(|(kind, _, _)| *kind == k)
+            .map(|(_, t, _)| t.clone())
+    };
+    let code_of = |k: LoadKind| {
+        whys.iter()
+            .find(|(kind, _, _)| *kind == k)
+            .map_or(String::new(), |(_, _, c)| c.clone())
+    };
+    let best = [gp, gb, gc].into_iter().flatten().reduce(f64::max);
+    let load = [
+        (LoadKind::None, gp),
+        (LoadKind::Bolts, gb),
+        (LoadKind::Cast, gc),
+    ]
+    .into_iter()
+    .find(|(_, g)| g.is_some())
+    .map(|(k, _)| k);
+    let bolts = plan_of(LoadKind::Bolts).map(|p| &p.load.bolts);
+    WaterlineVerdict {
+        waterline_pct: h_mm / height_mm * 100.0,
+        waterline_mm: h_mm,
+        min_mass_g,
+        solid_mass_g,
+        target_mass_g,
+        plywood: gp.is_some(),
+        bolts: gb.is_some(),
+        cast: gc.is_some(),
+        gm_mm: best,
+        reason: best.is_none().then(|| {
+            whys.iter()
+                .map(|(k, w, _)| format!("{}: {w}", load_label(*k)))
+                .collect::<Vec<_>>()
+                .join("; ")
+        }),
+        load,
+        gm_plywood_mm: gp,
+        gm_bolts_mm: gb,
+        gm_cast_mm: gc,
+        bolt_count: bolts.map_or(0, |b| b.len()),
+        bolt_mass_g: bolts.map_or(0.0, |b| b.iter().map(|b| b.mass_g).sum()),
+        cast_mass_g: plan_of(LoadKind::Cast).map_or(0.0, |p| p.load.cast_mass_g),
+        reasons: Reasons {
+            plywood: text_of(LoadKind::None),
+            bolts: text_of(LoadKind::Bolts),
+            cast: text_of(LoadKind::Cast),
+            codes: [LoadKind::None, LoadKind::Bolts, LoadKind::Cast].map(code_of),
+        },
+    }
+}
+
+/// The short code of a reason: its serde tag.
+fn code(w: &Infeasible) -> String {
+    match w {
+        Infeasible::TooHeavy { .. } => "too_heavy",
+        Infeasible::TooLight { .. } => "too_light",
+        Infeasible::CannotCenter { .. } => "cannot_center",
+        Infeasible::Unstable { .. } => "unstable",
+        Infeasible::NoRoom { .. } => "no_room",
+    }
+    .to_string()
+}
+
+/// How a loading is named in the text and the chart.
+pub fn load_label(kind: LoadKind) -> &'static str {
+    match kind {
+        LoadKind::None | LoadKind::Auto => "plywood alone",
+        LoadKind::Bolts => "bolts",
+        LoadKind::Cast => "cast",
+    }
+}
+
+/// The runs of consecutive waterlines where each loading works.
+pub fn intervals(ws: &[WaterlineVerdict]) -> Intervals {
+    let runs = |ok: &dyn Fn(&WaterlineVerdict) -> bool| {
+        let mut out: Vec<[f64; 2]> = Vec::new();
+        let mut open: Option<[f64; 2]> = None;
+        for w in ws {
+            if ok(w) {
+                let r = open.get_or_insert([w.waterline_pct, w.waterline_pct]);
+                r[1] = w.waterline_pct;
+            } else if let Some(r) = open.take() {
+                out.push(r);
+            }
+        }
+        out.extend(open);
+        out
+    };
+    Intervals {
+        none: runs(&|w| w.plywood),
+        bolts: runs(&|w| w.bolts),
+        cast: runs(&|w| w.cast),
+    }
+}
+
+impl ExploreReport {
+    /// Readable lines: one row per waterline, then the intervals.
+    pub fn render(&self) -> String {
+        let mut s = format!(
+            "{}: waterline sweep, {} mm pixels, posed height {:.1} mm\n",
+            self.mesh, self.pixel_mm, self.posed_height_mm
+        );
+        s += "  waterline          target g   lightest g    solid g  plywood bolts cast   best GM mm  note\n";
+        for w in &self.waterlines {
+            let yes = |b: bool| if b { "yes" } else { "-" };
+            let note = match (&w.reason, w.load) {
+                (Some(_), _) => {
+                    let c = &w.reasons.codes;
+                    if c.iter().all(|x| x == &c[0]) {
+                        c[0].replace('_', " ")
+                    } else {
+                        format!("plywood {}, bolts {}, cast {}", c[0], c[1], c[2]).replace('_', " ")
+                    }
+                }
+                (None, Some(LoadKind::Bolts)) => {
+                    format!("{} bolts, {:.0} g", w.bolt_count, w.bolt_mass_g)
+                }
+                (None, Some(LoadKind::Cast)) => format!("pour {:.0} g", w.cast_mass_g),
+                _ => String::new(),
+            };
+            s += &format!(
+                "  {:>5.1} % {:>7.1} mm {:>10.1} {:>12.1} {:>10.1}  {:<7} {:<5} {:<5} {:>10}  {}\n",
+                w.waterline_pct,
+                w.waterline_mm,
+                w.target_mass_g,
+                w.min_mass_g,
+                w.solid_mass_g,
+                yes(w.plywood),
+                yes(w.bolts),
+                yes(w.cast),
+                w.gm_mm.map_or("-".into(), |g| format!("{g:.2}")),
+                note
+            );
+        }
+        let line = |name: &str, iv: &[[f64; 2]]| {
+            let text = if iv.is_empty() {
+                "nowhere in the sweep".to_string()
+            } else {
+                iv.iter()
+                    .map(|[a, b]| format!("{a}-{b} %"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            format!("  {name:<14} {text}\n")
+        };
+        s += "feasible waterlines:\n";
+        s += &line("plywood alone", &self.intervals.none);
+        s += &line("bolts", &self.intervals.bolts);
+        s += &line("cast", &self.intervals.cast);
+        s += &format!("sweep wall time {:.0} ms\n", self.wall_ms);
+        s
+    }
+}
+
+/// Sweep `pcts` for the pose in `opts`.
+pub fn explore(path: &Path, opts: &ExploreOptions, pcts: &[f64]) -> Result<ExploreReport> {
+    let start = Instant::now();
+    let ex = Explorer::new(path, opts)?;
+    let mut r = ex.sweep(pcts, &|| false)?;
+    r.wall_ms = start.elapsed().as_secs_f64() * 1e3;
+    Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sweep_parses_and_lists_its_waterlines() {
+        assert_eq!(Sweep::default().values().len(), 19);
+        let s = Sweep::parse("10%..20%/2.5").unwrap();
+        assert_eq!(s.values(), vec![10.0, 12.5, 15.0, 17.5, 20.0]);
+        let s = Sweep::parse("0.1..0.3/0.1").unwrap();
+        assert_eq!(s.values(), vec![0.1, 0.2, 0.3]);
+        for bad in [
+            "5..95", "a..b/1", "0..50/5", "50..40/5", "5..95/0", "5..95/-1",
+        ] {
+            let e = Sweep::parse(bad).unwrap_err().to_string();
+            assert!(
+                e.contains("--waterlines") && e.contains("5..95/5"),
+                "{bad}: {e}"
+            );
+        }
+        assert!(Sweep::parse("1..99/0.001").is_err());
+    }
+
+    fn at(pct: f64, plywood: bool, bolts: bool) -> WaterlineVerdict {
+        WaterlineVerdict {
+            waterline_pct: pct,
+            waterline_mm: pct,
+            min_mass_g: 0.0,
+            solid_mass_g: 0.0,
+            target_mass_g: 0.0,
+            plywood,
+            bolts,
+            cast: false,
+            gm_mm: None,
+            reason: None,
+            load: None,
+            gm_plywood_mm: None,
+            gm_bolts_mm: None,
+            gm_cast_mm: None,
+            bolt_count: 0,
+            bolt_mass_g: 0.0,
+            cast_mass_g: 0.0,
+            reasons: Reasons::default(),
+        }
+    }
+
+    #[test]
+    fn intervals_are_the_runs_of_working_waterlines() {
+        let ws = vec![
+            at(5.0, false, true),
+            at(10.0, true, true),
+            at(15.0, true, false),
+            at(20.0, false, false),
+            at(25.0, true, true),
+        ];
+        let iv = intervals(&ws);
+        assert_eq!(iv.none, vec![[10.0, 15.0], [25.0, 25.0]]);
+        assert_eq!(iv.bolts, vec![[5.0, 10.0], [25.0, 25.0]]);
+        assert!(iv.cast.is_empty());
+    }
+}

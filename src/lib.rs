@@ -12,8 +12,9 @@
 //!    [`layout::job::Job`], the ordered cuts.
 //! 5. [`output`]: job -> SVG / DXF / PNG files; [`machine`]: job -> G-code -> streamer -> port
 //!    (a real serial port or the simulated GRBL).
-//! 6. On top, reading the values of several stages: [`verify`] (how the design as built floats)
-//!    and [`make`] (design to every file in the job folder).
+//! 6. On top, reading the values of several stages: [`verify`] (how the design as built floats),
+//!    [`explore`] (where a model can float) and [`make`] (design to every file in the job folder).
+//! 7. Over all of them, [`ui`]: the local web page and its HTTP server (`buoyant ui`).
 //!
 //! Below everything: [`profiles`] (material profiles), [`catalog`] (built-in plus user YAML
 //! profiles, for materials and machines), [`error`] and [`util`] (plane geometry, union-find,
@@ -44,5 +45,7 @@ pub mod print;
 pub mod explore;
 pub mod make;
 pub mod verify;
+
+pub mod ui;
 
 pub use error::{Error, Result};

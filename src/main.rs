@@ -96,6 +96,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Verify(a) => verify(a),
         Command::Make(a) => make(a),
         Command::Layout(a) => layout(a),
+        Command::Ui(a) => ui(a),
     }
 }
 
@@ -445,5 +446,38 @@ fn layout(a: LayoutDirArgs) -> anyhow::Result<ExitCode> {
         s.files.len() + 1,
         a.dir.display()
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn ui(a: UiArgs) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(
+        (1..=4096).contains(&a.max_upload),
+        "--max-upload {} must be from 1 to 4096 MB",
+        a.max_upload
+    );
+    if !a.listen.is_loopback() {
+        eprintln!(
+            "warning: --listen {} is not loopback: anyone who reaches this machine can use the \
+             page, upload meshes and write files into {}",
+            a.listen,
+            a.out.display()
+        );
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::SeqCst))
+        .context("installing the Ctrl-C handler")?;
+    buoyant::ui::serve(buoyant::ui::UiOptions {
+        mesh: a.mesh,
+        out: a.out,
+        listen: a.listen,
+        port: a.port,
+        max_upload_bytes: a.max_upload << 20,
+        load: buoyant::mesh::LoadOptions {
+            units: a.units.parse()?,
+            ..Default::default()
+        },
+        stop,
+    })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -30,8 +30,10 @@ const RANKS: &[(&str, u32)] = &[
     ("verify", 9),
     ("make", 9),
     ("explore", 9),
+    // The local web page's server, over every stage.
+    ("ui", 10),
     // The binary's flags, used by main.rs only; the library never sees them.
-    ("cli", 10),
+    ("cli", 11),
 ];
 
 /// Every library source file as (module path like `design::slice`, file path).

@@ -105,6 +105,9 @@ pub(crate) enum Command {
     Make(MakeArgs),
     /// Redo the layout and outputs of an existing design (DIR/design.json).
     Layout(LayoutDirArgs),
+    /// A local web page to choose the pose and waterline by looking (3D view, live hydrostatics
+    /// and feasibility), then design, make and send from it; serves http://127.0.0.1:PORT/.
+    Ui(UiArgs),
 }
 
 /// The mesh and its floating pose, shared by the commands that read a model.
@@ -521,4 +524,26 @@ pub(crate) struct VerifyArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub(crate) json: bool,
+}
+
+#[derive(Args)]
+pub(crate) struct UiArgs {
+    /// Mesh file to start with (.stl or .obj); the page can upload another.
+    pub(crate) mesh: Option<PathBuf>,
+    /// Output folder: uploads, design.json, sheets and G-code are written there.
+    #[arg(long, default_value = "buoyant-ui")]
+    pub(crate) out: PathBuf,
+    /// Port to listen on; 0 picks a free one (the URL is printed first).
+    #[arg(long, default_value_t = 8765)]
+    pub(crate) port: u16,
+    /// Address to listen on. Anything but loopback lets other machines use the page (and write
+    /// files into --out): only on a network you trust.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub(crate) listen: std::net::IpAddr,
+    /// Largest mesh upload (MB, powers of 1024).
+    #[arg(long, default_value_t = 64)]
+    pub(crate) max_upload: u64,
+    /// Unit of the numbers in the mesh files: mm, cm, m or in.
+    #[arg(long, default_value = "mm")]
+    pub(crate) units: String,
 }

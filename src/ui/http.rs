@@ -1,0 +1,268 @@
+//! One request: read its body within the limit, route it, answer; a panic in a handler becomes a
+//! 500 answer and the server goes on.
+
+use std::io::Read;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Arc;
+
+use serde_json::Value;
+use tiny_http::{Header, Method, Request, Response};
+
+use crate::ui::State;
+use crate::ui::jobs::panic_text;
+use crate::ui::request::ApiError;
+use crate::ui::{api, work};
+
+/// Largest JSON body (bytes): the page's requests are a few hundred bytes.
+const MAX_JSON_BYTES: u64 = 1 << 20;
+
+/// Most bytes of an oversized body read and dropped before answering 413, so the client sees
+/// the answer instead of a reset connection; a bigger one is cut off.
+const MAX_DRAIN_BYTES: u64 = 256 << 20;
+
+/// The page, embedded at build time.
+const PAGE: &[(&str, &str, &str)] = &[
+    (
+        "/",
+        "text/html; charset=utf-8",
+        include_str!("page/index.html"),
+    ),
+    (
+        "/app.js",
+        "text/javascript; charset=utf-8",
+        include_str!("page/app.js"),
+    ),
+    (
+        "/view.js",
+        "text/javascript; charset=utf-8",
+        include_str!("page/view.js"),
+    ),
+    (
+        "/draw.js",
+        "text/javascript; charset=utf-8",
+        include_str!("page/draw.js"),
+    ),
+    (
+        "/style.css",
+        "text/css; charset=utf-8",
+        include_str!("page/style.css"),
+    ),
+];
+
+/// An answer: status, content type and bytes.
+pub(super) struct Answer {
+    status: u16,
+    content_type: &'static str,
+    body: Vec<u8>,
+}
+
+impl Answer {
+    /// A JSON answer.
+    pub(super) fn json(status: u16, v: &Value) -> Answer {
+        Answer {
+            status,
+            content_type: "application/json",
+            body: v.to_string().into_bytes(),
+        }
+    }
+    /// `{"error": message}` with the error's status.
+    pub(super) fn error(e: &ApiError) -> Answer {
+        Answer::json(e.status, &serde_json::json!({ "error": e.message }))
+    }
+    /// Bytes of `content_type`.
+    pub(super) fn bytes(content_type: &'static str, body: Vec<u8>) -> Answer {
+        Answer {
+            status: 200,
+            content_type,
+            body,
+        }
+    }
+}
+
+/// Serve `req` and answer it.
+pub(super) fn handle(state: &Arc<State>, mut req: Request) {
+    let method = req.method().clone();
+    let url = req.url().to_string();
+    let path = url.split('?').next().unwrap_or("").to_string();
+    let limit = if path == "/api/upload" {
+        state.opts.max_upload_bytes
+    } else {
+        MAX_JSON_BYTES
+    };
+    let answer = match read_body(&mut req, limit) {
+        Ok(body) => catch_unwind(AssertUnwindSafe(|| route(state, &method, &path, &body)))
+            .unwrap_or_else(|p| Answer::error(&ApiError::new(500, panic_text(&*p)))),
+        Err(e) => Answer::error(&e),
+    };
+    let ctype = Header::from_bytes(&b"Content-Type"[..], answer.content_type.as_bytes());
+    let mut resp = Response::from_data(answer.body).with_status_code(answer.status);
+    if let Ok(h) = ctype {
+        resp = resp.with_header(h);
+    }
+    if let Ok(h) = Header::from_bytes(&b"Cache-Control"[..], &b"no-store"[..]) {
+        resp = resp.with_header(h);
+    }
+    // The client may have gone (a preview it aborted): nothing to do then.
+    let _ = req.respond(resp);
+}
+
+/// The body, at most `limit` bytes; a bigger one is a 413 (after reading and dropping what it
+/// sends, up to [`MAX_DRAIN_BYTES`]).
+fn read_body(req: &mut Request, limit: u64) -> Result<Vec<u8>, ApiError> {
+    let too_big = || {
+        ApiError::new(
+            413,
+            format!(
+                "the request body is larger than the {} limit{}",
+                human_bytes(limit),
+                if limit == MAX_JSON_BYTES {
+                    ""
+                } else {
+                    "; decimate the mesh or start the server with a larger --max-upload (MB)"
+                }
+            ),
+        )
+    };
+    let mut body = Vec::new();
+    let reader = req.as_reader();
+    reader
+        .take(limit + 1)
+        .read_to_end(&mut body)
+        .map_err(|e| ApiError::bad(format!("reading the request body: {e}")))?;
+    if body.len() as u64 > limit {
+        let _ = std::io::copy(
+            &mut req.as_reader().take(MAX_DRAIN_BYTES),
+            &mut std::io::sink(),
+        );
+        return Err(too_big());
+    }
+    Ok(body)
+}
+
+/// "64 MiB", "1 MiB", "512 KiB".
+fn human_bytes(n: u64) -> String {
+    if n >= 1 << 20 && n.is_multiple_of(1 << 20) {
+        format!("{} MiB", n >> 20)
+    } else if n >= 1 << 10 {
+        format!("{:.0} KiB", n as f64 / 1024.0)
+    } else {
+        format!("{n} bytes")
+    }
+}
+
+/// The answer to `method path` with `body`.
+fn route(state: &Arc<State>, method: &Method, path: &str, body: &[u8]) -> Answer {
+    if *method == Method::Get
+        && let Some((_, ctype, text)) = PAGE.iter().find(|(p, _, _)| *p == path)
+    {
+        return Answer::bytes(ctype, text.as_bytes().to_vec());
+    }
+    let got = match (method, path) {
+        (Method::Get, "/api/mesh") => api::mesh(state),
+        (Method::Post, "/api/upload") => api::upload(state, body),
+        (Method::Post, "/api/analyze") => api::analyze(state, body),
+        (Method::Post, "/api/feasibility") => api::feasibility(state, body),
+        (Method::Post, "/api/explore") => api::explore(state, body),
+        (Method::Post, "/api/design") => work::design(state, body),
+        (Method::Post, "/api/make") => work::make(state, body),
+        (Method::Post, "/api/send") => work::send(state, body),
+        (Method::Get, p) if p.starts_with("/api/sheet/") => {
+            return match sheet_number(p).and_then(|n| work::sheet_svg(state, n)) {
+                Ok(svg) => Answer::bytes("image/svg+xml", svg),
+                Err(e) => Answer::error(&e),
+            };
+        }
+        (Method::Get, p) if p.starts_with("/api/job/") => {
+            job_number(p, "").and_then(|id| state.jobs.status(id).ok_or_else(|| no_job(id)))
+        }
+        (Method::Post, p) if p.starts_with("/api/job/") && p.ends_with("/cancel") => {
+            job_number(p, "/cancel").and_then(|id| {
+                if state.jobs.cancel(id) {
+                    Ok(serde_json::json!({ "job": id, "cancelling": true }))
+                } else {
+                    Err(no_job(id))
+                }
+            })
+        }
+        _ => Err(ApiError::new(
+            404,
+            format!(
+                "no {method} {path} here: the page is GET /, the API is under /api/ (mesh, \
+                 upload, analyze, feasibility, explore, design, make, send, job/ID, sheet/N.svg)"
+            ),
+        )),
+    };
+    match got {
+        Ok(v) => Answer::json(200, &v),
+        Err(e) => Answer::error(&e),
+    }
+}
+
+fn no_job(id: u64) -> ApiError {
+    ApiError::new(
+        404,
+        format!("no job {id}: start one with design, make or send"),
+    )
+}
+
+/// N of `/api/sheet/N.svg`: a number, never a path.
+fn sheet_number(path: &str) -> Result<usize, ApiError> {
+    let bad = || {
+        ApiError::bad(format!(
+            "{path}: ask for a sheet by its number, /api/sheet/1.svg for the first"
+        ))
+    };
+    let n = path
+        .strip_prefix("/api/sheet/")
+        .and_then(|s| s.strip_suffix(".svg"))
+        .ok_or_else(bad)?;
+    if n.is_empty() || !n.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(bad());
+    }
+    n.parse().map_err(|_| bad())
+}
+
+/// ID of `/api/job/ID{suffix}`.
+fn job_number(path: &str, suffix: &str) -> Result<u64, ApiError> {
+    let id = path
+        .strip_prefix("/api/job/")
+        .and_then(|s| s.strip_suffix(suffix))
+        .unwrap_or("");
+    if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(ApiError::bad(format!(
+            "{path}: a job is named by the number design, make or send answered, e.g. /api/job/1"
+        )));
+    }
+    id.parse()
+        .map_err(|_| ApiError::bad(format!("{path}: job number too large")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sheet_and_job_numbers_are_numbers_only() {
+        assert_eq!(sheet_number("/api/sheet/2.svg"), Ok(2));
+        for p in [
+            "/api/sheet/../../etc/passwd",
+            "/api/sheet/1.svg/../x.svg",
+            "/api/sheet/-1.svg",
+            "/api/sheet/.svg",
+            "/api/sheet/%2e%2e.svg",
+        ] {
+            assert_eq!(sheet_number(p).unwrap_err().status, 400, "{p}");
+        }
+        assert_eq!(job_number("/api/job/7", ""), Ok(7));
+        assert_eq!(job_number("/api/job/7/cancel", "/cancel"), Ok(7));
+        assert!(job_number("/api/job/x", "").is_err());
+        assert!(job_number("/api/job/99999999999999999999999", "").is_err());
+    }
+
+    #[test]
+    fn sizes_read_as_people_write_them() {
+        assert_eq!(human_bytes(64 << 20), "64 MiB");
+        assert_eq!(human_bytes(1 << 20), "1 MiB");
+        assert_eq!(human_bytes(512), "512 bytes");
+    }
+}

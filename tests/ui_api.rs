@@ -1,0 +1,423 @@
+//! `buoyant ui`'s HTTP API end to end: the real binary on a free loopback port and a real HTTP
+//! client. The previews equal the CLI's `--json`, bad requests are 4xx with a message, and the
+//! server answers after every one of them.
+
+mod ui_common;
+
+use std::time::Duration;
+
+use serde_json::Value;
+use ui_common::{Server, bin, data};
+
+/// Run the CLI with `args` and parse its JSON stdout.
+fn cli_json(args: &[&str]) -> Value {
+    let o = bin().args(args).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// `a` and `b` hold the same keys and values, numbers within 1e-9 relative (wall times aside).
+fn same(a: &Value, b: &Value, at: &str) {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-300),
+                "{at}: {x} != {y}"
+            );
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            let kx: Vec<_> = x.keys().collect();
+            let ky: Vec<_> = y.keys().collect();
+            assert_eq!(kx, ky, "{at}: keys differ");
+            // Wall times (`..._ms`) differ from run to run.
+            for (k, v) in x.iter().filter(|(k, _)| !k.ends_with("_ms")) {
+                same(v, &y[k], &format!("{at}.{k}"));
+            }
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}: lengths differ");
+            for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                same(p, q, &format!("{at}[{i}]"));
+            }
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
+}
+
+/// A server on the shipped Spot in a fresh folder; the folder, the server and Spot's path.
+fn spot_server() -> (tempfile::TempDir, Server, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let spot = data("spot.stl").to_str().unwrap().to_string();
+    let s = Server::start(dir.path(), &[&spot]);
+    (dir, s, spot)
+}
+
+/// The server still answers a preview.
+fn alive(s: &Server) {
+    let a = s.post("/api/analyze", r#"{"height_mm": 50, "waterline_pct": 30}"#);
+    assert_eq!(a.status, 200, "{}", a.text);
+}
+
+#[test]
+fn analyze_equals_the_cli_for_each_pose() {
+    let (_dir, s, spot) = spot_server();
+    let spot = spot.as_str();
+    let cases = [
+        (
+            r#"{"up": [1, 0, 0], "height_mm": 100, "waterline_pct": 40, "density_g_cm3": 0.63}"#,
+            "--up 1,0,0 --height 100 --waterline 40% --density 0.63",
+        ),
+        (
+            r#"{"rotate": [0, 90, 30], "scale": 2.5, "waterline_mm": 12.5, "fluid_density_g_cm3": 1.025}"#,
+            "--rotate 0,90,30 --scale 2.5 --waterline 12.5 --fluid-density 1.025",
+        ),
+        (
+            r#"{"up": [0, -1, 0.5], "density_g_cm3": 0.5}"#,
+            "--up 0,-1,0.5 --density 0.5",
+        ),
+    ];
+    for (body, flags) in cases {
+        let a = s.post("/api/analyze", body);
+        assert_eq!(a.status, 200, "{body}: {}", a.text);
+        let mut args = vec!["analyze", spot, "--json"];
+        args.extend(flags.split_whitespace());
+        same(&a.json(), &cli_json(&args), body);
+    }
+    let m = s.get("/api/mesh").json();
+    assert_eq!(m["name"], "spot");
+    let tris = m["triangles"].as_array().unwrap().len();
+    assert!(tris > 1000 && tris.is_multiple_of(3), "{tris}");
+    assert_eq!(
+        m["vertices"].as_array().unwrap().len() % 3,
+        0,
+        "flat x, y, z"
+    );
+    let page = s.get("/");
+    assert_eq!(page.status, 200);
+    for id in [
+        "view",
+        "waterline",
+        "panel",
+        "feasibility",
+        "design-btn",
+        "layers",
+    ] {
+        assert!(page.text.contains(&format!("id=\"{id}\"")), "#{id}");
+    }
+    assert_eq!(s.get("/app.js").status, 200);
+}
+
+#[test]
+fn bad_requests_are_4xx_with_a_message_and_the_server_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = Server::start(
+        dir.path(),
+        &[data("spot.stl").to_str().unwrap(), "--max-upload", "1"],
+    );
+    let cases: &[(&str, &str, u16, &str)] = &[
+        ("/api/analyze", r#"{"height_mm": NaN}"#, 400, "no NaN"),
+        (
+            "/api/analyze",
+            r#"{"height_mm": "abc"}"#,
+            400,
+            "invalid type",
+        ),
+        ("/api/analyze", r#"{"height_mm": -3}"#, 400, "height_mm -3"),
+        (
+            "/api/analyze",
+            r#"{"waterline_pct": 150}"#,
+            400,
+            "at most 100",
+        ),
+        (
+            "/api/analyze",
+            r#"{"mesh": "/etc/passwd"}"#,
+            400,
+            "unknown field `mesh`",
+        ),
+        (
+            "/api/feasibility",
+            r#"{"up": [1, 0, 0]}"#,
+            400,
+            "give waterline_pct",
+        ),
+        (
+            "/api/design",
+            r#"{"up": [0, 0, 0], "waterline_pct": 40}"#,
+            400,
+            "no direction",
+        ),
+        ("/api/make", "{}", 409, "run Design first"),
+        ("/api/send", r#"{"sheet": 1}"#, 409, "run Make first"),
+        ("/api/nothing", "{}", 404, "the API is under /api/"),
+    ];
+    for (path, body, status, needle) in cases {
+        let a = s.post(path, body);
+        assert_eq!(a.status, *status, "{path} {body}: {}", a.text);
+        let msg = a.json()["error"].as_str().unwrap().to_string();
+        assert!(msg.contains(needle), "{path} {body}: {msg}");
+        alive(&s);
+    }
+    // A path where a sheet number belongs opens nothing.
+    for p in [
+        "/api/sheet/../../etc/passwd",
+        "/api/sheet/%2e%2e%2fpasswd.svg",
+    ] {
+        let a = s.raw(&format!(
+            "GET {p} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"
+        ));
+        assert!((400..500).contains(&a.status), "{p}: {}", a.status);
+        assert!(!a.text.contains("root:"), "{p}: {}", a.text);
+        alive(&s);
+    }
+    assert_eq!(s.get("/api/sheet/1.svg").status, 409);
+    // Garbage is not a mesh: the reader's message, and the old mesh stays.
+    let a = s.post_bytes("/api/upload", b"\x00\x01garbage\xff\xfe not a mesh at all");
+    assert_eq!(a.status, 400, "{}", a.text);
+    let msg = a.json()["error"].as_str().unwrap().to_string();
+    assert!(msg.contains("not a mesh buoyant can use"), "{msg}");
+    assert_eq!(s.get("/api/mesh").json()["name"], "spot");
+    alive(&s);
+    let big = vec![b'x'; 2 << 20];
+    let a = s.post_bytes("/api/upload", &big);
+    assert_eq!(a.status, 413, "{}", a.text);
+    assert!(a.json()["error"].as_str().unwrap().contains("1 MiB"));
+    alive(&s);
+    // A good upload replaces the mesh; its file name is the server's.
+    let cube = std::fs::read(data("cube_unit.stl")).unwrap();
+    let a = s.post_bytes("/api/upload", &cube);
+    assert_eq!(a.status, 200, "{}", a.text);
+    let m = s.get("/api/mesh").json();
+    assert!(m["name"].as_str().unwrap().starts_with("upload-"), "{m}");
+    assert!(dir.path().join("uploads").read_dir().unwrap().count() >= 1);
+}
+
+/// Spot's scale for a volume of 3,700 cm3 (its file is in mm).
+fn spot_scale_3700() -> f64 {
+    let v = buoyant::mesh::load(&data("spot.stl"), &Default::default())
+        .unwrap()
+        .mesh
+        .volume_and_centroid()
+        .0;
+    (3.7e6 / v).cbrt()
+}
+
+/// The middle of the longest interval of `ivs` ([[from_pct, to_pct], ...]), if any.
+fn middle_of_longest(ivs: &Value) -> Option<f64> {
+    ivs.as_array()?
+        .iter()
+        .map(|i| (i[0].as_f64().unwrap(), i[1].as_f64().unwrap()))
+        .max_by(|a, b| (a.1 - a.0).total_cmp(&(b.1 - b.0)))
+        .map(|(a, b)| ((a + b) / 2.0 / 5.0).round() * 5.0)
+}
+
+#[test]
+fn feasibility_agrees_with_design_on_spot_on_its_side_at_3700_cm3() {
+    let (dir, s, spot) = spot_server();
+    let scale = spot_scale_3700();
+    let pose = format!(r#""up": [1, 0, 0], "scale": {scale}"#);
+    let sweep = s.post("/api/explore", &format!("{{{pose}}}"));
+    assert_eq!(sweep.status, 200, "{}", sweep.text);
+    let sweep = sweep.json();
+    let cli_out = dir.path().join("explore");
+    let mut args = vec!["explore", &spot, "--up", "1,0,0", "--json", "--out"];
+    args.push(cli_out.to_str().unwrap());
+    let scale_text = scale.to_string();
+    args.extend(["--scale", &scale_text]);
+    same(&sweep, &cli_json(&args), "explore");
+    let ws = sweep["waterlines"].as_array().unwrap();
+    assert_eq!(ws.len(), 19);
+    // One waterline in the middle of plywood's longest feasible interval, one where nothing
+    // works or plywood alone does not (the sweep's lowest such waterline).
+    let mut picks = Vec::new();
+    if let Some(p) = middle_of_longest(&sweep["intervals"]["none"]) {
+        picks.push(p);
+    }
+    if let Some(w) = ws.iter().find(|w| w["plywood"] == false) {
+        picks.push(w["waterline_pct"].as_f64().unwrap());
+    }
+    assert!(!picks.is_empty());
+    for pct in picks {
+        let v = s.post(
+            "/api/feasibility",
+            &format!(r#"{{{pose}, "waterline_pct": {pct}, "load": "none"}}"#),
+        );
+        assert_eq!(v.status, 200, "{}", v.text);
+        let v = v.json();
+        let out = dir.path().join(format!("design-{pct}"));
+        let o = bin()
+            .args([
+                "design",
+                &spot,
+                "--up",
+                "1,0,0",
+                "--load",
+                "none",
+                "--no-verify",
+            ])
+            .args([
+                "--scale",
+                &scale.to_string(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .arg(format!("--waterline={pct}%"))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            v["plywood"] == true,
+            o.status.success(),
+            "waterline {pct} %: the preview says {v}, design says {stderr}"
+        );
+        println!("waterline {pct} %: preview {v}");
+        let cmd = v["command"].as_str().unwrap();
+        assert!(cmd.contains(&format!("--waterline {pct}%")), "{cmd}");
+    }
+}
+
+#[test]
+fn design_make_and_send_run_as_jobs() {
+    let (dir, s, spot) = spot_server();
+    let spot = spot.as_str();
+    let long = Duration::from_secs(900);
+    // Too low a waterline for plywood alone: the job fails with the library's explanation.
+    let a = s.post(
+        "/api/design",
+        r#"{"up": [1, 0, 0], "height_mm": 100, "waterline_pct": 3}"#,
+    );
+    assert_eq!(a.status, 200, "{}", a.text);
+    let j = s.wait_job(&a.json()["job"], long);
+    assert_eq!(j["state"], "failed", "{j}");
+    assert_eq!(j["status"], 422, "{j}");
+    assert!(j["error"].as_str().unwrap().contains("no design"), "{j}");
+    alive(&s);
+    let body = r#"{"up": [1, 0, 0], "height_mm": 100, "waterline_pct": 40}"#;
+    let j = s.wait_job(&s.post("/api/design", body).json()["job"], long);
+    assert_eq!(j["state"], "done", "{j}");
+    let r = &j["result"];
+    let cli_out = dir.path().join("cli");
+    let mut args = vec!["design", spot, "--json", "--no-verify", "--out"];
+    args.push(cli_out.to_str().unwrap());
+    args.extend("--up 1,0,0 --height 100 --waterline 40%".split_whitespace());
+    let cli = cli_json(&args);
+    same(&r["summary"], &cli, "summary");
+    assert!(
+        r["verdict"].as_str().unwrap().starts_with("verify:"),
+        "{}",
+        r["verdict"]
+    );
+    let layers = r["layers"].as_array().unwrap();
+    assert_eq!(layers.len() as u64, cli["layers"].as_u64().unwrap());
+    let drawn = layers
+        .iter()
+        .filter(|l| !l["outline"].as_array().unwrap().is_empty())
+        .count();
+    assert!(
+        drawn > layers.len() / 2,
+        "{drawn} of {} layers",
+        layers.len()
+    );
+    assert!(
+        r["verify"]["gz_least_stable"]["points"]
+            .as_array()
+            .unwrap()
+            .len()
+            > 10
+    );
+    assert!(
+        r["command"]
+            .as_str()
+            .unwrap()
+            .contains("--up 1,0,0 --height 100 --waterline 40%")
+    );
+    assert!(dir.path().join("design.json").exists());
+
+    let j = s.wait_job(
+        &s.post("/api/make", r#"{"time_budget_s": 2}"#).json()["job"],
+        long,
+    );
+    assert_eq!(j["state"], "done", "{j}");
+    let sheets = j["result"]["summary"]["sheets"].as_u64().unwrap();
+    assert!(sheets >= 1);
+    assert_eq!(
+        j["result"]["sheets"].as_array().unwrap().len() as u64,
+        sheets
+    );
+    let svg = s.get("/api/sheet/1.svg");
+    assert_eq!(svg.status, 200);
+    assert!(
+        svg.text.contains("<svg"),
+        "{}",
+        &svg.text[..200.min(svg.text.len())]
+    );
+    assert_eq!(s.get(&format!("/api/sheet/{}.svg", sheets + 1)).status, 404);
+
+    let id = s
+        .post("/api/send", r#"{"sheet": 1, "speedup": 1000}"#)
+        .json()["job"]
+        .clone();
+    let j = s.wait_job(&id, long);
+    assert_eq!(j["state"], "done", "{j}");
+    let p = &j["progress"];
+    assert!(
+        p["total"].as_u64().unwrap() > 100 && p["done"] == p["total"],
+        "{p}"
+    );
+    assert!(j["result"]["lines_acked"].as_u64().unwrap() > 100, "{j}");
+    assert_eq!(j["result"]["sim"]["laser_on_at_end"], false);
+    // A send cancelled at once stops safely.
+    let id = s.post("/api/send", r#"{"sheet": 1, "speedup": 1}"#).json()["job"].clone();
+    assert_eq!(s.post(&format!("/api/job/{id}/cancel"), "").status, 200);
+    assert_eq!(s.wait_job(&id, long)["state"], "cancelled");
+    assert_eq!(s.post("/api/send", r#"{"sheet": 99}"#).status, 400);
+    alive(&s);
+}
+
+#[test]
+fn ctrl_c_stops_the_server_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = bin()
+        .args(["ui", "--port", "0", "--out"])
+        .arg(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.as_mut().unwrap()),
+        &mut first,
+    )
+    .unwrap();
+    assert!(
+        first.starts_with("buoyant ui: http://127.0.0.1:"),
+        "{first}"
+    );
+    let pid = child.id().to_string();
+    assert!(
+        bin_kill(&pid),
+        "could not send SIGINT to the server (pid {pid})"
+    );
+    let t = std::time::Instant::now();
+    loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            assert!(st.success(), "exit status {st}");
+            break;
+        }
+        assert!(t.elapsed() < Duration::from_secs(10), "still running");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// `kill -INT pid`.
+fn bin_kill(pid: &str) -> bool {
+    std::process::Command::new("kill")
+        .args(["-INT", pid])
+        .status()
+        .is_ok_and(|s| s.success())
+}

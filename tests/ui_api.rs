@@ -282,6 +282,44 @@ fn feasibility_agrees_with_design_on_spot_on_its_side_at_3700_cm3() {
 }
 
 #[test]
+fn concurrent_previews_are_answered_or_superseded() {
+    let (_dir, s, _) = spot_server();
+    let s = std::sync::Arc::new(s);
+    let answers: Vec<(u16, Value)> = std::thread::scope(|scope| {
+        let hs: Vec<_> = (0..8)
+            .map(|i| {
+                let s = s.clone();
+                scope.spawn(move || {
+                    let body = format!(
+                        r#"{{"up": [1, 0, 0], "height_mm": 100, "waterline_pct": {}}}"#,
+                        30 + i
+                    );
+                    let a = s.post(
+                        if i % 2 == 0 {
+                            "/api/feasibility"
+                        } else {
+                            "/api/analyze"
+                        },
+                        &body,
+                    );
+                    (a.status, a.json())
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (status, v) in &answers {
+        match status {
+            200 => {}
+            409 => assert!(v["error"].as_str().unwrap().contains("superseded"), "{v}"),
+            _ => panic!("{status}: {v}"),
+        }
+    }
+    assert!(answers.iter().any(|(st, _)| *st == 200), "none answered");
+    alive(&s);
+}
+
+#[test]
 fn design_make_and_send_run_as_jobs() {
     let (dir, s, spot) = spot_server();
     let spot = spot.as_str();

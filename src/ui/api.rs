@@ -156,10 +156,13 @@ pub fn analyze(state: &State, body: &[u8]) -> ApiResult {
     let opts = analyze_options(state, &b)?;
     let cur = state.current()?;
     let n = state.begin(Preview::Analyze);
-    let report = crate::physics::analyze::analyze(&cur.path, &opts, &mut Timings::start())?;
-    if state.superseded(Preview::Analyze, n) {
-        return Err(superseded());
-    }
+    let report = exclusive(state, Preview::Analyze, n, || {
+        Ok(crate::physics::analyze::analyze(
+            &cur.path,
+            &opts,
+            &mut Timings::start(),
+        )?)
+    })?;
     to_json(&report)
 }
 
@@ -194,6 +197,23 @@ fn explorer_for(
         explorer: explorer.clone(),
     });
     Ok(Some(explorer))
+}
+
+/// Run `work` for request `n` of `kind` once no other request of that kind computes, unless a
+/// newer one came while it waited (409).
+fn exclusive<T>(
+    state: &State,
+    kind: Preview,
+    n: u64,
+    work: impl FnOnce() -> Result<T, ApiError>,
+) -> Result<T, ApiError> {
+    let _one = state.running[kind as usize]
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    if state.superseded(kind, n) {
+        return Err(superseded());
+    }
+    work()
 }
 
 /// A new request of `kind` and the explorer of its pose, or 409 when a newer request came while
@@ -232,11 +252,10 @@ pub fn feasibility(state: &State, body: &[u8]) -> ApiResult {
     let b = request::parse(body)?;
     let w = b.required_waterline()?;
     let (ex, n) = prepared(state, &b, Preview::Feasibility)?;
-    if state.superseded(Preview::Feasibility, n) {
-        return Err(superseded());
-    }
     let t = std::time::Instant::now();
-    let verdict = ex.at(w.resolve_mm(ex.posed_height_mm()))?;
+    let verdict = exclusive(state, Preview::Feasibility, n, || {
+        Ok(ex.at(w.resolve_mm(ex.posed_height_mm()))?)
+    })?;
     let mut v = to_json(&verdict)?;
     v["pixel_mm"] = json!(PREVIEW_PIXEL_MM);
     v["wall_ms"] = json!(t.elapsed().as_secs_f64() * 1e3);
@@ -259,10 +278,13 @@ pub fn explore(state: &State, body: &[u8]) -> ApiResult {
             || state.superseded(Preview::Feasibility, feasibility)
             || state.opts.stop.load(Ordering::SeqCst)
     };
-    let report = ex.sweep(pcts.as_deref().unwrap_or(&default), &cancel)?;
+    let report = exclusive(state, Preview::Explore, n, || {
+        Ok(ex.sweep(pcts.as_deref().unwrap_or(&default), &cancel)?)
+    });
     if cancel() {
         return Err(superseded());
     }
+    let report = report?;
     to_json(&report)
 }
 

@@ -65,6 +65,9 @@ struct State {
     jobs: jobs::Jobs,
     /// Latest request number per preview kind: a superseded request skips its heavy part.
     latest: [std::sync::atomic::AtomicU64; 3],
+    /// Held while a preview of that kind computes: one at a time, so a drag's requests queue
+    /// here and all but the latest give up instead of sharing the cores.
+    running: [Mutex<()>; 3],
     /// Uploads so far (names the next upload file).
     uploads: std::sync::atomic::AtomicU64,
     /// The explorer of the latest pose, reused while only the waterline changes.
@@ -145,6 +148,7 @@ pub fn serve(opts: UiOptions) -> Result<()> {
         mesh: Mutex::new(mesh),
         jobs: jobs::Jobs::default(),
         latest: Default::default(),
+        running: Default::default(),
         uploads: Default::default(),
         explorer: Mutex::new(None),
         work: Mutex::new(()),

@@ -1,6 +1,7 @@
 //! The page in a real browser: headless Chromium driven over WebDriver (chromedriver) against the
-//! real `buoyant ui`. The model renders, the waterline slider updates the panel within 1 s, the
-//! preview latency over 20 changes is measured, and Design shows the layer stack. Screenshots of
+//! real `buoyant ui`. The model renders, a click lays a face down, the waterline slider updates
+//! the panel within 1 s, the preview latency over 20 changes is measured, Design shows the layer
+//! stack, Make the sheets and Send the simulator's progress. Screenshots of
 //! each step go to `target/ui-browser/`. Skips (with a message) only when no browser can be had.
 
 mod ui_common;
@@ -352,4 +353,31 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
     assert!(cmd.as_str().unwrap().contains("--up 1,0,0"), "{cmd}");
     b.js("document.getElementById('verdict').scrollIntoView()");
     b.screenshot(&shots, "4-design.png");
+
+    // Make: every sheet's SVG on the page with the summary; Send: the simulator's progress.
+    b.js("document.getElementById('make-btn').click()");
+    let loaded = "const imgs = [...document.querySelectorAll('#sheets img')]; \
+                  return imgs.length > 0 && imgs.every((i) => i.complete && i.naturalWidth > 0) && imgs.length";
+    let sheets = b.wait_for(loaded, Duration::from_secs(900), "the sheets after Make");
+    let summary = b.js("return document.getElementById('make-summary').textContent");
+    assert!(
+        summary
+            .as_str()
+            .unwrap()
+            .contains(&format!("{sheets} sheet(s)")),
+        "{summary}"
+    );
+    b.js("document.getElementById('sheets').scrollIntoView()");
+    b.screenshot(&shots, "5-make.png");
+    b.js("document.getElementById('send-speedup').value = 1000; document.getElementById('send-btn').click()");
+    let done = b.wait_for(
+        "const t = document.getElementById('send-status').textContent; return t.startsWith('done:') && t",
+        Duration::from_secs(900),
+        "the simulator run after Send",
+    );
+    let bar = b.js("const p = document.getElementById('send-progress'); return [p.value, p.max]");
+    assert_eq!(bar[0], bar[1], "the progress bar ends full: {bar}");
+    println!("{sheets} sheet(s); send: {done}");
+    b.js("document.getElementById('send-btn').scrollIntoView()");
+    b.screenshot(&shots, "6-send.png");
 }

@@ -315,8 +315,9 @@ async function onMake() {
 
 async function onSend() {
   const sheet = parseInt($("send-sheet").value, 10) || 1;
+  const speedup = parseFloat($("send-speedup").value) || 50;
   const bar = $("send-progress");
-  const r = await runJob($("send-btn"), "/api/send", { sheet }, $("send-status"), (s) => {
+  const r = await runJob($("send-btn"), "/api/send", { sheet, speedup }, $("send-status"), (s) => {
     bar.max = Math.max(1, s.progress.total);
     bar.value = s.progress.done;
   });

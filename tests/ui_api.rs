@@ -97,6 +97,17 @@ fn analyze_equals_the_cli_for_each_pose() {
         0,
         "flat x, y, z"
     );
+    let axes = m["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["source"] == "principal_axis")
+        .count();
+    assert_eq!(
+        axes, 6,
+        "both senses of the three principal axes: {}",
+        m["candidates"]
+    );
     let page = s.get("/");
     assert_eq!(page.status, 200);
     for id in [
@@ -417,13 +428,15 @@ fn design_make_and_send_run_as_jobs() {
     alive(&s);
 }
 
-#[test]
-fn ctrl_c_stops_the_server_cleanly() {
-    let dir = tempfile::tempdir().unwrap();
+/// `buoyant ui ARGS --port 0 --out DIR` with stdout and stderr piped, and its first line.
+fn spawn_ui(args: &[&str], dir: &std::path::Path) -> (std::process::Child, String) {
     let mut child = bin()
-        .args(["ui", "--port", "0", "--out"])
-        .arg(dir.path())
+        .arg("ui")
+        .args(args)
+        .args(["--port", "0", "--out"])
+        .arg(dir)
         .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     let mut first = String::new();
@@ -432,6 +445,13 @@ fn ctrl_c_stops_the_server_cleanly() {
         &mut first,
     )
     .unwrap();
+    (child, first)
+}
+
+#[test]
+fn ctrl_c_stops_the_server_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut child, first) = spawn_ui(&[], dir.path());
     assert!(
         first.starts_with("buoyant ui: http://127.0.0.1:"),
         "{first}"
@@ -450,6 +470,20 @@ fn ctrl_c_stops_the_server_cleanly() {
         assert!(t.elapsed() < Duration::from_secs(10), "still running");
         std::thread::sleep(Duration::from_millis(50));
     }
+}
+
+#[test]
+fn listening_beyond_loopback_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut child, first) = spawn_ui(&["--listen", "0.0.0.0"], dir.path());
+    let _ = child.kill();
+    let out = child.wait_with_output().unwrap();
+    assert!(first.starts_with("buoyant ui: http://0.0.0.0:"), "{first}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("warning: --listen 0.0.0.0 is not loopback"),
+        "{err}"
+    );
 }
 
 /// `kill -INT pid`.

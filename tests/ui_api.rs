@@ -199,6 +199,24 @@ fn bad_requests_are_4xx_with_a_message_and_the_server_goes_on() {
     assert_eq!(a.status, 413, "{}", a.text);
     assert!(a.json()["error"].as_str().unwrap().contains("1 MiB"));
     alive(&s);
+    // OBJ text is read as OBJ.
+    let obj = "# a 10 mm cube\nv 0 0 0\nv 10 0 0\nv 10 10 0\nv 0 10 0\nv 0 0 10\nv 10 0 10\n\
+               v 10 10 10\nv 0 10 10\nf 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\n\
+               f 2 3 7 6\n";
+    let a = s.post_bytes("/api/upload", obj.as_bytes());
+    assert_eq!(a.status, 200, "{}", a.text);
+    assert!(
+        a.json()["mesh"].as_str().unwrap().ends_with(".obj"),
+        "{}",
+        a.text
+    );
+    assert_eq!(
+        s.get("/api/mesh").json()["triangles"]
+            .as_array()
+            .unwrap()
+            .len(),
+        36
+    );
     // A good upload replaces the mesh; its file name is the server's.
     let cube = std::fs::read(data("cube_unit.stl")).unwrap();
     let a = s.post_bytes("/api/upload", &cube);

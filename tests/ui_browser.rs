@@ -323,13 +323,6 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
         median(wl),
         median(pose)
     );
-    let bar = b.wait_for(
-        "return document.querySelectorAll('#bar .cell').length",
-        Duration::from_secs(120),
-        "the feasibility bar",
-    );
-    assert_eq!(bar, 19, "cells of the sweep");
-    b.screenshot(&shots, "3-previews.png");
 
     // Design: the layer stack, the verdict and the GZ curve, on its side at 40 %.
     change_and_wait(
@@ -342,6 +335,13 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
     );
     let feas = b.js("return document.getElementById('feasibility').textContent");
     assert!(feas.as_str().unwrap().contains("mm pixels"), "{feas}");
+    let bar = b.wait_for(
+        "return document.querySelectorAll('#bar .cell').length",
+        Duration::from_secs(120),
+        "the feasibility bar",
+    );
+    assert_eq!(bar, 19, "cells of the sweep");
+    b.screenshot(&shots, "3-previews.png");
     b.js("document.getElementById('design-btn').click()");
     let layers = b.wait_for(
         "return document.querySelectorAll('#layers figure.layer svg path').length",

@@ -93,6 +93,9 @@ function updateWaterText() {
 }
 
 function poseChanged() {
+  // The bar of the old pose would mislead: it comes back with the new pose's sweep.
+  ui.sweep = null;
+  $("bar").innerHTML = "<small>sweeping the waterlines of this pose...</small>";
   if (ui.view) ui.view.setPose(ui.view.R, currentScale());
   updateWaterText();
   schedulePreview();

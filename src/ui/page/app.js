@@ -280,8 +280,12 @@ async function runJob(btn, path, body, status, onProgress) {
   btn.disabled = true;
   clearError();
   status.textContent = "starting...";
+  const cancel = document.createElement("button");
+  cancel.textContent = "cancel";
   try {
     const { job } = await api(path, body);
+    cancel.addEventListener("click", () => api(`/api/job/${job}/cancel`, {}).catch((e) => showError(e.message)));
+    status.after(cancel);
     const r = await pollJob(job, (s) => {
       status.textContent = `${s.state} ${s.progress.stage} ${s.progress.done}/${s.progress.total}`;
       onProgress && onProgress(s);
@@ -293,6 +297,7 @@ async function runJob(btn, path, body, status, onProgress) {
     showError(e.message);
     return null;
   } finally {
+    cancel.remove();
     btn.disabled = false;
   }
 }

@@ -277,3 +277,31 @@ fn bad_input_is_refused_with_the_fix() {
         "nothing written on a refused request"
     );
 }
+
+#[test]
+fn a_loading_that_refuses_the_pose_is_a_reason_not_the_end_of_the_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = write_box(dir.path(), "box.stl", [200.0, 120.0, 60.0]);
+    // Layers stacked sideways: casting needs them stacked upward and refuses. At 85 % solid
+    // plywood (0.63 g/cm3) is too light, so both loadings are tried.
+    let o = run(&[
+        "explore",
+        &b,
+        "--slice-dir",
+        "1,0,0",
+        "--waterlines",
+        "85..85/1",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--json",
+    ]);
+    let r = json(&o);
+    let w = &r["waterlines"][0];
+    assert_eq!(w["reasons"]["codes"][0], "too_light", "{w}");
+    assert_eq!(w["reasons"]["codes"][2], "refused", "{w}");
+    assert!(
+        w["reasons"]["cast"].as_str().unwrap().contains("stacked upward"),
+        "{w}"
+    );
+    assert!(!w["cast"].as_bool().unwrap());
+}

@@ -160,7 +160,8 @@ pub struct Reasons {
     /// A cast pocket.
     pub cast: Option<String>,
     /// Short codes of the same (`too_heavy`, `too_light`, `cannot_center`, `unstable`,
-    /// `no_room`, and `not_needed` for a loading not tried because plywood alone works), in the
+    /// `no_room`, `refused` when the strategy refused the pose or the solver failed, and
+    /// `not_needed` for a loading not tried because plywood alone works), in the
     /// order plywood, bolts, cast; empty where a loading works.
     pub codes: [String; 3],
 }
@@ -259,14 +260,16 @@ impl Explorer {
         }
         let (_, target) = self.prep.target_at(h_mm)?;
         let ctx = self.prep.context(target);
-        let plywood = plan_kind(&ctx, LoadKind::None, &self.catalog, &self.opts)?;
+        let plywood = Outcome::of(plan_kind(&ctx, LoadKind::None, &self.catalog, &self.opts));
         // Loading only adds mass (steel and cement are denser than the wood they replace), so a
         // request too heavy for plywood is too heavy for every loading; and where plywood alone
         // works no loading is needed. Only the rest pays for the bolt and casting plans.
         let (bolts, cast) = match &plywood {
-            Ok(_) => (None, None),
-            Err(w @ Infeasible::TooHeavy { .. }) => (Some(Err(w.clone())), Some(Err(w.clone()))),
-            Err(_) => {
+            Outcome::Works(_) => (Outcome::NotTried, Outcome::NotTried),
+            Outcome::Fails(w @ Infeasible::TooHeavy { .. }) => {
+                (Outcome::Fails(w.clone()), Outcome::Fails(w.clone()))
+            }
+            _ => {
                 let bolt_ctx = DesignContext {
                     grid: self.bolt_grid.as_ref().unwrap_or(&self.prep.grid),
                     ..self.prep.context(target)
@@ -275,11 +278,11 @@ impl Explorer {
                     || plan_kind(&bolt_ctx, LoadKind::Bolts, &self.catalog, &self.opts),
                     || plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts),
                 );
-                (Some(b?), Some(c?))
+                (Outcome::of(b), Outcome::of(c))
             }
         };
         let outcome = [
-            (LoadKind::None, Some(plywood)),
+            (LoadKind::None, plywood),
             (LoadKind::Bolts, bolts),
             (LoadKind::Cast, cast),
         ];
@@ -331,6 +334,35 @@ fn unit(v: [f64; 3]) -> [f64; 3] {
     if n > 0.0 { v.map(|x| x / n) } else { v }
 }
 
+/// What one loading's plan came to at one waterline.
+enum Outcome {
+    /// A design exists.
+    Works(Plan),
+    /// The request is well posed and has no design, explained.
+    Fails(Infeasible),
+    /// The strategy refused the pose (no pour channel fits, layers not stacked upward) or the
+    /// solver failed: the message, kept as this waterline's reason rather than ending the sweep.
+    Refused(String),
+    /// Not tried: plywood alone works.
+    NotTried,
+}
+
+impl Outcome {
+    fn of(r: Result<std::result::Result<Plan, Infeasible>>) -> Outcome {
+        match r {
+            Ok(Ok(p)) => Outcome::Works(p),
+            Ok(Err(w)) => Outcome::Fails(w),
+            Err(e) => Outcome::Refused(e.to_string()),
+        }
+    }
+    fn plan(&self) -> Option<&Plan> {
+        match self {
+            Outcome::Works(p) => Some(p),
+            _ => None,
+        }
+    }
+}
+
 /// The verdict from the three loadings' outcomes.
 fn verdict(
     h_mm: f64,
@@ -338,13 +370,13 @@ fn verdict(
     min_mass_g: f64,
     solid_mass_g: f64,
     target_mass_g: f64,
-    outcome: &[(LoadKind, Option<std::result::Result<Plan, Infeasible>>)],
+    outcome: &[(LoadKind, Outcome)],
 ) -> WaterlineVerdict {
     let gm = |k: LoadKind| {
         outcome
             .iter()
             .find(|(kind, _)| *kind == k)
-            .and_then(|(_, r)| r.as_ref()?.as_ref().ok())
+            .and_then(|(_, r)| r.plan())
             .map(|p| p.solution.gm_mm)
     };
     let (gp, gb, gc) = (gm(LoadKind::None), gm(LoadKind::Bolts), gm(LoadKind::Cast));
@@ -352,22 +384,24 @@ fn verdict(
         outcome
             .iter()
             .find(|(kind, _)| *kind == k)
-            .and_then(|(_, r)| r.as_ref()?.as_ref().ok())
+            .and_then(|(_, r)| r.plan())
     };
-    let why = |(kind, r): &(LoadKind, Option<std::result::Result<Plan, Infeasible>>)| match r {
-        None => Some((
+    let why = |(kind, r): &(LoadKind, Outcome)| match r {
+        Outcome::Works(_) => None,
+        Outcome::NotTried => Some((
             *kind,
             "not needed: plywood alone works here".to_string(),
             "not_needed".to_string(),
         )),
-        Some(r) => r.as_ref().err().map(|w| {
+        Outcome::Refused(msg) => Some((*kind, msg.clone(), "refused".to_string())),
+        Outcome::Fails(w) => {
             let process = match kind {
                 LoadKind::Bolts => Process::Bolts,
                 LoadKind::Cast => Process::Cast,
                 _ => Process::Plywood,
             };
-            (*kind, explain(w, process), code(w))
-        }),
+            Some((*kind, explain(w, process), code(w)))
+        }
     };
     let whys: Vec<(LoadKind, String, String)> = outcome.iter().filter_map(why).collect();
     let text_of = |k: LoadKind| {

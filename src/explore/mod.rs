@@ -336,8 +336,8 @@ fn unit(v: [f64; 3]) -> [f64; 3] {
 
 /// What one loading's plan came to at one waterline.
 enum Outcome {
-    /// A design exists.
-    Works(Plan),
+    /// A design exists (boxed: a plan is large, the other outcomes small).
+    Works(Box<Plan>),
     /// The request is well posed and has no design, explained.
     Fails(Infeasible),
     /// The strategy refused the pose (no pour channel fits, layers not stacked upward) or the
@@ -350,7 +350,7 @@ enum Outcome {
 impl Outcome {
     fn of(r: Result<std::result::Result<Plan, Infeasible>>) -> Outcome {
         match r {
-            Ok(Ok(p)) => Outcome::Works(p),
+            Ok(Ok(p)) => Outcome::Works(Box::new(p)),
             Ok(Err(w)) => Outcome::Fails(w),
             Err(e) => Outcome::Refused(e.to_string()),
         }

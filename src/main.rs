@@ -339,26 +339,33 @@ fn explore(a: ExploreArgs) -> anyhow::Result<ExitCode> {
     )?;
     let opts = buoyant::explore::ExploreOptions { design };
     let mesh = &a.pose.mesh;
-    let (json, text) = if let Some(n) = a.orientations {
+    let (json, text, png) = if let Some(n) = a.orientations {
         let w = a.pose.waterline()?.unwrap_or(Waterline::Fraction(0.40));
         let r = buoyant::explore::rank::rank_orientations(mesh, &opts, n, w)?;
-        (serde_json::to_string_pretty(&r)?, r.render())
+        (serde_json::to_string_pretty(&r)?, r.render(), None)
     } else {
+        if a.pose.waterline.is_some() {
+            anyhow::bail!(
+                "--waterline sets where --orientations tries each direction; to sweep, give \
+                 --waterlines FROM..TO/STEP (e.g. 40..40/1 for one waterline)"
+            );
+        }
         let sweep = buoyant::explore::Sweep::parse(&a.waterlines)?;
         let r = buoyant::explore::explore(mesh, &opts, &sweep.values())?;
-        std::fs::create_dir_all(&a.out)
-            .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
         let png = buoyant::explore::chart::explore_png(&r)?;
-        buoyant::util::fsutil::write_atomic(&a.out.join("explore.png"), &png)?;
-        let json = serde_json::to_string_pretty(&r)?;
-        buoyant::util::fsutil::write_atomic(&a.out.join("explore.json"), json.as_bytes())?;
-        let text = format!(
-            "{}wrote {} and explore.json\n",
-            r.render(),
-            a.out.join("explore.png").display()
-        );
-        (json, text)
+        (serde_json::to_string_pretty(&r)?, r.render(), Some(png))
     };
+    // Written only once everything is computed: a refused request leaves the folder as it was.
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
+    let wrote = if let Some(png) = &png {
+        buoyant::util::fsutil::write_atomic(&a.out.join("explore.png"), png)?;
+        format!("{} and explore.json", a.out.join("explore.png").display())
+    } else {
+        a.out.join("explore.json").display().to_string()
+    };
+    buoyant::util::fsutil::write_atomic(&a.out.join("explore.json"), json.as_bytes())?;
+    let text = format!("{text}wrote {wrote}\n");
     if a.json {
         println!("{json}");
     } else {

@@ -205,3 +205,27 @@ fn a_stack_shorter_than_a_bolt_is_explained() {
     );
     assert!(!tmp.path().join("design.json").exists());
 }
+
+#[test]
+fn a_request_too_heavy_for_any_hollowing_says_so_with_bolts_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = common::run_here(&[
+        "design",
+        common::data("spot.stl").to_str().unwrap(),
+        "--up",
+        "1,0,0",
+        "--height",
+        "100",
+        "--waterline",
+        "20%",
+        "--load",
+        "bolts",
+        "--pixel",
+        "8",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = common::err(&o);
+    assert!(e.contains("too heavy"), "{e}");
+}

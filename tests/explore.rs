@@ -196,10 +196,29 @@ fn orientations_are_ranked_by_gm() {
     let rows = r["orientations"].as_array().unwrap();
     assert_eq!(rows.len(), 10);
     assert_eq!(r["waterline"], "40 %");
-    let gm = |v: &serde_json::Value| v["verdict"]["gm_mm"].as_f64().unwrap_or(f64::NEG_INFINITY);
+    // The simplest loading that works comes first (plywood, bolts, cast, nothing), then its GM.
+    let key = |v: &serde_json::Value| {
+        let w = &v["verdict"];
+        let (k, g) = match w["load"].as_str() {
+            Some("none") => (0, &w["gm_plywood_mm"]),
+            Some("bolts") => (1, &w["gm_bolts_mm"]),
+            Some("cast") => (2, &w["gm_cast_mm"]),
+            _ => (3, &w["gm_mm"]),
+        };
+        (k, g.as_f64().unwrap_or(f64::NEG_INFINITY))
+    };
     for pair in rows.windows(2) {
-        assert!(gm(&pair[0]) >= gm(&pair[1]), "ranked by GM: {r}");
+        let (a, b) = (key(&pair[0]), key(&pair[1]));
+        assert!(
+            a.0 < b.0 || (a.0 == b.0 && a.1 >= b.1),
+            "ranked: {a:?} before {b:?}"
+        );
     }
+    assert_eq!(
+        key(&rows[0]).0,
+        0,
+        "Spot on its side needs no loading at 40 %: {r}"
+    );
     let sources: Vec<&str> = rows.iter().map(|r| r["source"].as_str().unwrap()).collect();
     assert_eq!(
         sources.iter().filter(|s| **s == "principal_axis").count(),
@@ -240,6 +259,7 @@ fn orientations_are_ranked_by_gm() {
     ]);
     let s = json(&o);
     assert_eq!(s["waterlines"][0]["gm_mm"], best["verdict"]["gm_mm"]);
+    assert!(dir.path().join("explore.json").exists());
 }
 
 #[test]
@@ -267,6 +287,10 @@ fn bad_input_is_refused_with_the_fix() {
         ),
         (vec!["explore", "no-such.stl", "--out", out], "no-such.stl"),
         (vec!["explore", spot, "--bolt", "M99", "--out", out], "M99"),
+        (
+            vec!["explore", spot, "--waterline", "40%", "--out", out],
+            "--waterlines FROM..TO/STEP",
+        ),
     ] {
         let o = run(&args);
         assert!(!o.status.success(), "{args:?} succeeded");
@@ -300,7 +324,10 @@ fn a_loading_that_refuses_the_pose_is_a_reason_not_the_end_of_the_sweep() {
     assert_eq!(w["reasons"]["codes"][0], "too_light", "{w}");
     assert_eq!(w["reasons"]["codes"][2], "refused", "{w}");
     assert!(
-        w["reasons"]["cast"].as_str().unwrap().contains("stacked upward"),
+        w["reasons"]["cast"]
+            .as_str()
+            .unwrap()
+            .contains("stacked upward"),
         "{w}"
     );
     assert!(!w["cast"].as_bool().unwrap());

@@ -11,7 +11,7 @@ pub(crate) struct ExploreArgs {
     #[command(flatten)]
     pub(crate) pose: PoseArgs,
     /// Waterlines to sweep: FROM..TO/STEP in percent of the posed height.
-    #[arg(long, default_value = "5..95/5")]
+    #[arg(long, default_value = "5..95/5", conflicts_with = "orientations")]
     pub(crate) waterlines: String,
     /// Try this many up-directions (principal axes, resting faces of the convex hull, then an
     /// even spread) at --waterline (default 40%) and rank them by GM, instead of sweeping.
@@ -22,7 +22,7 @@ pub(crate) struct ExploreArgs {
     /// Pixel size of the fill variables (mm): coarse, for speed; `design` uses 2.
     #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::explore::DEFAULT_PIXEL_MM)]
     pub(crate) pixel: f64,
-    /// Folder for explore.png (and explore.json).
+    /// Folder for explore.png and explore.json (the ranking writes only explore.json).
     #[arg(long, default_value = ".")]
     pub(crate) out: PathBuf,
     /// Print the report as one JSON object.

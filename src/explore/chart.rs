@@ -85,8 +85,28 @@ pub fn explore_png(r: &ExploreReport) -> Result<Vec<u8>> {
         }
         line(&mut pm, &run, colour(Some(kind)), 1.0);
     }
-    let half = (X1 - X0) / (2.0 * r.waterlines.len().max(1) as f32);
-    for w in &r.waterlines {
+    // Each waterline's cell spans half the gap to its neighbours, clipped to the sweep.
+    let pcts: Vec<f64> = r.waterlines.iter().map(|w| w.waterline_pct).collect();
+    let cell = |i: usize| {
+        let lo = if i == 0 {
+            pcts[0]
+        } else {
+            (pcts[i - 1] + pcts[i]) / 2.0
+        };
+        let hi = if i + 1 == pcts.len() {
+            pcts[i]
+        } else {
+            (pcts[i] + pcts[i + 1]) / 2.0
+        };
+        // A sweep of one waterline still shows a cell.
+        let (lo, hi) = if hi - lo < 1.0 {
+            (pcts[i] - 0.5, pcts[i] + 0.5)
+        } else {
+            (lo, hi)
+        };
+        (px(lo), px(hi))
+    };
+    for (i, w) in r.waterlines.iter().enumerate() {
         let (x, c) = (px(w.waterline_pct), colour(w.load));
         let needed = match w.load {
             Some(LoadKind::Bolts) => w.gm_bolts_mm,
@@ -102,7 +122,8 @@ pub fn explore_png(r: &ExploreReport) -> Result<Vec<u8>> {
                 line(&mut pm, &[(x - 5.0, y + 5.0), (x + 5.0, y - 5.0)], c, 2.0);
             }
         }
-        rect(&mut pm, x - half, BAR_Y, 2.0 * half, BAR_H, c);
+        let (x0, x1) = cell(i);
+        rect(&mut pm, x0, BAR_Y, x1 - x0, BAR_H, c);
     }
     text(
         &mut pm,

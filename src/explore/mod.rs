@@ -193,6 +193,8 @@ pub struct ExploreReport {
     pub intervals: Intervals,
     /// Pixel size of the LPs (mm).
     pub pixel_mm: f64,
+    /// Pixel size of the bolt strategy's LPs (mm): [`BOLT_PIXEL_MM`] when `pixel_mm` is coarser.
+    pub bolt_pixel_mm: f64,
     /// Wall time of the sweep, preparation included (ms).
     pub wall_ms: f64,
 }
@@ -243,11 +245,6 @@ impl Explorer {
     /// The prepared pose (mesh, slices, regions, pixels).
     pub fn prepared(&self) -> &Prepared {
         &self.prep
-    }
-
-    /// Wall time of the preparation (ms).
-    pub fn prepare_ms(&self) -> f64 {
-        self.prepare_ms
     }
 
     /// The verdict at waterline `h_mm` above the lowest point.
@@ -323,6 +320,7 @@ impl Explorer {
             intervals: intervals(&waterlines),
             waterlines,
             pixel_mm: self.opts.pixel_mm,
+            bolt_pixel_mm: self.opts.pixel_mm.min(BOLT_PIXEL_MM),
             wall_ms: self.prepare_ms + start.elapsed().as_secs_f64() * 1e3,
         })
     }
@@ -504,8 +502,8 @@ impl ExploreReport {
     /// Readable lines: one row per waterline, then the intervals.
     pub fn render(&self) -> String {
         let mut s = format!(
-            "{}: waterline sweep, {} mm pixels, posed height {:.1} mm\n",
-            self.mesh, self.pixel_mm, self.posed_height_mm
+            "{}: waterline sweep, {} mm pixels ({} mm for bolts), posed height {:.1} mm\n",
+            self.mesh, self.pixel_mm, self.bolt_pixel_mm, self.posed_height_mm
         );
         s += "  waterline          target g   lightest g    solid g  plywood bolts cast   best GM mm  note\n";
         for w in &self.waterlines {

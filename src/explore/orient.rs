@@ -10,6 +10,7 @@ use std::collections::HashSet;
 use serde::Serialize;
 
 use crate::mesh::Mesh;
+use crate::mesh::volume6;
 
 /// Hull triangles whose normals differ by less than this merge into one resting face (deg).
 pub const FACET_ANGLE_DEG: f64 = 2.0;
@@ -35,8 +36,9 @@ pub struct Candidate {
     pub up: [f64; 3],
     /// Where it came from.
     pub source: Source,
-    /// Area of the resting face (mm2 in the model's units squared); 0 for other sources.
-    pub face_area: f64,
+    /// Area of the resting face on the mesh as loaded, before `--scale` or `--height` (mm2); 0
+    /// for other sources.
+    pub face_area_mm2: f64,
 }
 
 /// Unit vector of `v`.
@@ -131,17 +133,45 @@ pub fn eigenvectors(m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
     order.map(|k| [v[0][k], v[1][k], v[2][k]])
 }
 
-/// Triangles of the convex hull of `points` (outward, counter-clockwise seen from outside), or
-/// `None` when the points are flat.
+/// Directions the hull's points are picked along (see [`convex_hull`]).
+pub const HULL_DIRECTIONS: usize = 512;
+
+/// Triangles of the convex hull of `points` (outward, counter-clockwise seen from outside), as
+/// indices into `points`, or `None` when the points are flat.
+///
+/// Only the points extreme along [`HULL_DIRECTIONS`] even directions (and the six axes) are
+/// hulled: the hull's big faces keep their corners, a scanned mesh of 400k vertices costs one pass,
+/// and the incremental hull stays small. Visibility uses exact orientation tests, so nearly
+/// coplanar points (a flat base exported through f32) cannot tear the hull.
 pub fn convex_hull(points: &[[f64; 3]]) -> Option<Vec<[usize; 3]>> {
+    let mut dirs = spread(HULL_DIRECTIONS);
+    for k in 0..3 {
+        for sign in [1.0, -1.0] {
+            let mut d = [0.0; 3];
+            d[k] = sign;
+            dirs.push(d);
+        }
+    }
+    let mut picked: Vec<usize> = dirs
+        .iter()
+        .filter_map(|d| {
+            (0..points.len()).max_by(|&a, &b| dot(*d, points[a]).total_cmp(&dot(*d, points[b])))
+        })
+        .collect();
+    picked.sort_unstable();
+    picked.dedup_by(|a, b| points[*a] == points[*b]);
+    let sub_pts: Vec<[f64; 3]> = picked.iter().map(|&i| points[i]).collect();
+    let hull = hull_of(&sub_pts)?;
+    Some(hull.into_iter().map(|t| t.map(|i| picked[i])).collect())
+}
+
+/// The incremental hull of `points` (all of them), exact predicates.
+fn hull_of(points: &[[f64; 3]]) -> Option<Vec<[usize; 3]>> {
     let n = points.len();
     if n < 4 {
         return None;
     }
-    let (lo, hi) = bounds(points);
-    let scale = sub(hi, lo).iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let eps = 1e-10 * scale.max(1e-300);
-    let i0 = (0..n).min_by(|&a, &b| points[a][0].total_cmp(&points[b][0]))?;
+    let i0 = (0..n).min_by(|&a, &b| points[a].partial_cmp(&points[b]).expect("finite"))?;
     let far = |f: &dyn Fn(usize) -> f64| (0..n).max_by(|&a, &b| f(a).total_cmp(&f(b)));
     let i1 = far(&|i| dot(sub(points[i], points[i0]), sub(points[i], points[i0])))?;
     let d01 = sub(points[i1], points[i0]);
@@ -149,34 +179,26 @@ pub fn convex_hull(points: &[[f64; 3]]) -> Option<Vec<[usize; 3]>> {
         let c = cross(d01, sub(points[i], points[i0]));
         dot(c, c)
     })?;
-    let nrm = cross(d01, sub(points[i2], points[i0]));
-    let i3 = far(&|i| dot(nrm, sub(points[i], points[i0])).abs())?;
-    if dot(nrm, sub(points[i3], points[i0])).abs() <= eps * dot(nrm, nrm).sqrt() {
+    let i3 = far(&|i| volume6(points[i0], points[i1], points[i2], points[i]).abs())?;
+    if volume6(points[i0], points[i1], points[i2], points[i3]) == 0.0 {
         return None;
     }
+    // Faces are kept outward by orienting each against a point of the first tetrahedron that is
+    // not on it: the tetrahedron's vertex opposite, or for later faces the apex's horizon side.
+    let mut faces: Vec<Option<[usize; 3]>> = Vec::new();
+    let orient = |f: [usize; 3], inside: usize| -> [usize; 3] {
+        if volume6(points[f[0]], points[f[1]], points[f[2]], points[inside]) > 0.0 {
+            [f[0], f[2], f[1]]
+        } else {
+            f
+        }
+    };
+    faces.push(Some(orient([i0, i1, i2], i3)));
+    faces.push(Some(orient([i0, i1, i3], i2)));
+    faces.push(Some(orient([i0, i2, i3], i1)));
+    faces.push(Some(orient([i1, i2, i3], i0)));
     let inside =
         [0, 1, 2].map(|k| (points[i0][k] + points[i1][k] + points[i2][k] + points[i3][k]) / 4.0);
-    let mut faces: Vec<Option<[usize; 3]>> = Vec::new();
-    let mut planes: Vec<([f64; 3], f64)> = Vec::new();
-    let add = |faces: &mut Vec<Option<[usize; 3]>>,
-               planes: &mut Vec<([f64; 3], f64)>,
-               mut f: [usize; 3]| {
-        let mut nv = cross(
-            sub(points[f[1]], points[f[0]]),
-            sub(points[f[2]], points[f[0]]),
-        );
-        if dot(nv, sub(inside, points[f[0]])) > 0.0 {
-            f.swap(1, 2);
-            nv = nv.map(|x| -x);
-        }
-        let len = dot(nv, nv).sqrt();
-        let nu = nv.map(|x| x / len);
-        planes.push((nu, dot(nu, points[f[0]])));
-        faces.push(Some(f));
-    };
-    for f in [[i0, i1, i2], [i0, i1, i3], [i0, i2, i3], [i1, i2, i3]] {
-        add(&mut faces, &mut planes, f);
-    }
     // Far points first: the hull grows quickly and most inner points are rejected early.
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| {
@@ -187,7 +209,9 @@ pub fn convex_hull(points: &[[f64; 3]]) -> Option<Vec<[usize; 3]>> {
     for p in order {
         let q = points[p];
         let visible: Vec<usize> = (0..faces.len())
-            .filter(|&f| faces[f].is_some() && dot(planes[f].0, q) - planes[f].1 > eps)
+            .filter(|&f| {
+                faces[f].is_some_and(|t| volume6(points[t[0]], points[t[1]], points[t[2]], q) > 0.0)
+            })
             .collect();
         if visible.is_empty() {
             continue;
@@ -208,23 +232,14 @@ pub fn convex_hull(points: &[[f64; 3]]) -> Option<Vec<[usize; 3]>> {
         for &f in &visible {
             faces[f] = None;
         }
+        // The horizon edges keep the orientation they had in the visible faces, so (a, b, p) is
+        // outward.
         for (a, b) in horizon {
-            add(&mut faces, &mut planes, [a, b, p]);
+            faces.push(Some([a, b, p]));
         }
+        faces.retain(Option::is_some);
     }
     Some(faces.into_iter().flatten().collect())
-}
-
-fn bounds(points: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in points {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    (lo, hi)
 }
 
 /// The stable resting faces of the mesh's convex hull as up-directions (model frame), largest
@@ -274,11 +289,11 @@ pub fn resting_faces(mesh: &Mesh) -> Vec<Candidate> {
             out.push(Candidate {
                 up: n.map(|x| -x),
                 source: Source::RestingFace,
-                face_area: area,
+                face_area_mm2: area,
             });
         }
     }
-    out.sort_by(|a, b| b.face_area.total_cmp(&a.face_area));
+    out.sort_by(|a, b| b.face_area_mm2.total_cmp(&a.face_area_mm2));
     out
 }
 
@@ -348,7 +363,7 @@ pub fn candidates(mesh: &Mesh, n: usize) -> Vec<Candidate> {
             all.push(Candidate {
                 up: unit(axis.map(|x| x * sign)),
                 source: Source::PrincipalAxis,
-                face_area: 0.0,
+                face_area_mm2: 0.0,
             });
         }
     }
@@ -356,7 +371,7 @@ pub fn candidates(mesh: &Mesh, n: usize) -> Vec<Candidate> {
     all.extend(spread(n.max(1) * 2).into_iter().map(|up| Candidate {
         up,
         source: Source::Spread,
-        face_area: 0.0,
+        face_area_mm2: 0.0,
     }));
     let cos_tol = DISTINCT_DEG.to_radians().cos();
     let mut out: Vec<Candidate> = Vec::new();
@@ -408,7 +423,7 @@ mod tests {
         assert_eq!(faces.len(), 6);
         // Largest faces first: the 4 x 2 ones, up = ±z.
         assert!(faces[0].up[2].abs() > 1.0 - 1e-9, "{faces:?}");
-        assert!((faces[0].face_area - 8.0).abs() < 1e-9);
+        assert!((faces[0].face_area_mm2 - 8.0).abs() < 1e-9);
     }
 
     #[test]
@@ -430,6 +445,84 @@ mod tests {
         assert!(
             convex_hull(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]).is_none()
         );
+    }
+
+    /// Every edge of `hull` is used once each way, and no point lies `tolerance_mm` outside it.
+    fn assert_closed_hull(points: &[[f64; 3]], hull: &[[usize; 3]], tolerance_mm: f64) {
+        let mut edges = std::collections::HashMap::new();
+        for t in hull {
+            for k in 0..3 {
+                *edges.entry((t[k], t[(k + 1) % 3])).or_insert(0) += 1;
+            }
+        }
+        for (&(a, b), &n) in &edges {
+            assert_eq!(n, 1, "edge {a}-{b} used {n} times");
+            assert_eq!(edges.get(&(b, a)), Some(&1), "edge {a}-{b} has no twin");
+        }
+        let used: HashSet<usize> = hull.iter().flatten().copied().collect();
+        // Euler: V - E + F = 2 for a closed convex polytope.
+        assert_eq!(
+            used.len() as i64 - (edges.len() / 2) as i64 + hull.len() as i64,
+            2
+        );
+        // Points that are not extreme along any of the directions may poke out of the hull of
+        // those that are, by a rounding of a flat face here.
+        for t in hull {
+            let [a, b, c] = t.map(|i| points[i]);
+            let n = cross(sub(b, a), sub(c, a));
+            for p in points {
+                let out_mm = volume6(a, b, c, *p) / dot(n, n).sqrt();
+                assert!(out_mm < tolerance_mm, "{out_mm} mm outside");
+            }
+        }
+    }
+
+    #[test]
+    fn nearly_flat_bases_in_f32_keep_a_closed_hull() {
+        // A flat face that is not axis-aligned, its points rounded to f32 as a binary STL stores
+        // them, plus an apex: the plane test of a tolerance-based hull tears here.
+        let mut seed = 12345u64;
+        println!("seed {seed}");
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pts: Vec<[f64; 3]> = (0..3000)
+            .map(|_| {
+                let (x, y) = (rnd() * 100.0, rnd() * 100.0);
+                [x, y, 0.3 * x + 0.2 * y].map(|v| v as f32 as f64)
+            })
+            .collect();
+        pts.push([50.0, 50.0, 80.0]);
+        let hull = convex_hull(&pts).unwrap();
+        // The base outline is approximated by its points extreme along the sampled directions:
+        // within 0.2 % of its size.
+        assert_closed_hull(&pts, &hull, 0.2);
+        // The tilted base is found as one resting face.
+        let idx: Vec<[u32; 3]> = hull.iter().map(|t| t.map(|i| i as u32)).collect();
+        let m = Mesh::from_indexed(pts.clone(), idx, std::path::Path::new("hull"))
+            .unwrap()
+            .0;
+        let faces = resting_faces(&m);
+        let n = unit([-0.3, -0.2, 1.0]);
+        assert!(faces.iter().any(|f| dot(f.up, n) > 0.999), "{faces:?}");
+    }
+
+    #[test]
+    fn a_big_point_cloud_is_hulled_from_its_extreme_points() {
+        let s = spread(200_000);
+        let pts: Vec<[f64; 3]> = s.iter().map(|d| d.map(|x| x * 50.0)).collect();
+        let t = std::time::Instant::now();
+        let hull = convex_hull(&pts).unwrap();
+        println!(
+            "200k points on a sphere: {} hull triangles in {:?}",
+            hull.len(),
+            t.elapsed()
+        );
+        let used: HashSet<usize> = hull.iter().flatten().copied().collect();
+        assert!(used.len() <= HULL_DIRECTIONS + 6);
     }
 
     #[test]

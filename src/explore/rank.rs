@@ -7,6 +7,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::design::load::LoadKind;
 use crate::explore::orient::{self, Source};
 use crate::explore::{ExploreOptions, Explorer, WaterlineVerdict};
 use crate::mesh::pose::{Orientation, Waterline};
@@ -21,10 +22,12 @@ pub struct RankedOrientation {
     pub up: [f64; 3],
     /// Where the candidate came from.
     pub source: Source,
-    /// Height of the model posed this way (mm).
-    pub posed_height_mm: f64,
-    /// The verdict at the waterline.
-    pub verdict: WaterlineVerdict,
+    /// Height of the model posed this way (mm); `None` when it could not be posed.
+    pub posed_height_mm: Option<f64>,
+    /// The verdict at the waterline; `None` when this pose could not be asked (see `error`).
+    pub verdict: Option<WaterlineVerdict>,
+    /// Why this pose could not be asked (its slicing failed, or the waterline is above it).
+    pub error: Option<String>,
 }
 
 /// The ranking as `explore --orientations N --json` prints it.
@@ -58,33 +61,44 @@ pub fn rank_orientations(
     }
     let loaded = mesh::load(path, &opts.design.model.load)?;
     let cands = orient::candidates(&loaded.mesh, n);
-    let tried: Vec<Result<(orient::Candidate, f64, WaterlineVerdict)>> = cands
+    // One pose that cannot be asked (too short for a waterline in mm, slicing refused) is a row
+    // with its reason, not the end of the ranking.
+    let mut rows: Vec<RankedOrientation> = cands
         .into_par_iter()
         .map(|c| {
             let mut o = opts.clone();
             o.design.model.pose.orientation = Orientation::Up(c.up);
-            let ex = Explorer::new(path, &o)?;
+            let mut row = RankedOrientation {
+                rank: 0,
+                up: c.up,
+                source: c.source,
+                posed_height_mm: None,
+                verdict: None,
+                error: None,
+            };
+            let ex = match Explorer::new(path, &o) {
+                Ok(ex) => ex,
+                Err(e) => {
+                    row.error = Some(e.to_string());
+                    return row;
+                }
+            };
             let h = ex.posed_height_mm();
-            let v = ex.at(waterline.resolve_mm(h))?;
-            Ok((c, h, v))
+            row.posed_height_mm = Some(h);
+            match ex.at(waterline.resolve_mm(h)) {
+                Ok(v) => row.verdict = Some(v),
+                Err(e) => row.error = Some(format!("--waterline: {e}")),
+            }
+            row
         })
         .collect();
-    let mut rows: Vec<RankedOrientation> = tried
-        .into_iter()
-        .collect::<Result<Vec<_>>>()?
-        .into_iter()
-        .map(|(c, h, verdict)| RankedOrientation {
-            rank: 0,
-            up: c.up,
-            source: c.source,
-            posed_height_mm: h,
-            verdict,
-        })
-        .collect();
-    // Stable sort: candidates that tie keep the stated order (principal axes, faces, spread).
+    // The simplest loading that works first (plywood alone, bolts, cast, nothing), then that
+    // loading's GM: a ballasted pose's higher GM does not outrank one that needs no ballast. The
+    // sort is stable, so ties keep the stated order (principal axes, faces, spread).
     rows.sort_by(|a, b| {
-        let key = |r: &RankedOrientation| r.verdict.gm_mm.unwrap_or(f64::NEG_INFINITY);
-        key(b).total_cmp(&key(a))
+        let (ka, ga) = rank_key(a);
+        let (kb, gb) = rank_key(b);
+        ka.cmp(&kb).then(gb.total_cmp(&ga))
     });
     for (i, r) in rows.iter_mut().enumerate() {
         r.rank = i + 1;
@@ -101,6 +115,19 @@ pub fn rank_orientations(
     })
 }
 
+/// (simplest loading that works: 0 plywood, 1 bolts, 2 cast, 3 none; its GM in mm).
+fn rank_key(r: &RankedOrientation) -> (u8, f64) {
+    let Some(v) = &r.verdict else {
+        return (4, f64::NEG_INFINITY);
+    };
+    match v.load {
+        Some(LoadKind::Bolts) => (1, v.gm_bolts_mm.unwrap_or(f64::NEG_INFINITY)),
+        Some(LoadKind::Cast) => (2, v.gm_cast_mm.unwrap_or(f64::NEG_INFINITY)),
+        Some(_) => (0, v.gm_plywood_mm.unwrap_or(f64::NEG_INFINITY)),
+        None => (3, f64::NEG_INFINITY),
+    }
+}
+
 impl OrientationReport {
     /// Readable lines, best first.
     pub fn render(&self) -> String {
@@ -111,38 +138,43 @@ impl OrientationReport {
             self.waterline,
             self.pixel_mm
         );
-        s += "  rank  --up                      from            height mm  works with          best GM mm\n";
+        s += "  rank  --up                      from            height mm  works with          GM mm (simplest)\n";
         for r in &self.orientations {
-            let v = &r.verdict;
-            let works: Vec<&str> = [(v.plywood, "plywood"), (v.bolts, "bolts"), (v.cast, "cast")]
-                .into_iter()
-                .filter(|(ok, _)| *ok)
-                .map(|(_, n)| n)
-                .collect();
-            // `+ 0.0` prints -0 as 0.
-            let up = format!(
-                "{:.4},{:.4},{:.4}",
-                r.up[0] + 0.0,
-                r.up[1] + 0.0,
-                r.up[2] + 0.0
-            );
+            // Components that round to zero print as 0, not -0.
+            let c = |x: f64| if x.abs() < 5e-5 { 0.0 } else { x };
+            let up = format!("{:.4},{:.4},{:.4}", c(r.up[0]), c(r.up[1]), c(r.up[2]));
             let from = match r.source {
                 Source::PrincipalAxis => "principal axis",
                 Source::RestingFace => "resting face",
                 Source::Spread => "spread",
             };
+            let height = r.posed_height_mm.map_or("-".into(), |h| format!("{h:.1}"));
+            let (works, gm) = match (&r.verdict, &r.error) {
+                (Some(v), _) => {
+                    let w: Vec<&str> =
+                        [(v.plywood, "plywood"), (v.bolts, "bolts"), (v.cast, "cast")]
+                            .into_iter()
+                            .filter(|(ok, _)| *ok)
+                            .map(|(_, n)| n)
+                            .collect();
+                    let works = if w.is_empty() {
+                        format!("none: {}", v.reasons.codes[0].replace('_', " "))
+                    } else {
+                        w.join(", ")
+                    };
+                    let gm = match v.load {
+                        Some(LoadKind::Bolts) => v.gm_bolts_mm,
+                        Some(LoadKind::Cast) => v.gm_cast_mm,
+                        Some(_) => v.gm_plywood_mm,
+                        None => None,
+                    };
+                    (works, gm.map_or("-".into(), |g| format!("{g:.2}")))
+                }
+                (None, e) => (format!("error: {}", e.as_deref().unwrap_or("")), "-".into()),
+            };
             s += &format!(
-                "  {:>4}  {:<25} {:<15} {:>9.1}  {:<19} {:>10}\n",
-                r.rank,
-                up,
-                from,
-                r.posed_height_mm,
-                if works.is_empty() {
-                    format!("none: {}", v.reasons.codes[0].replace('_', " "))
-                } else {
-                    works.join(", ")
-                },
-                v.gm_mm.map_or("-".into(), |g| format!("{g:.2}"))
+                "  {:>4}  {:<25} {:<15} {:>9}  {:<19} {:>10}\n",
+                r.rank, up, from, height, works, gm
             );
         }
         s += &format!("wall time {:.0} ms\n", self.wall_ms);

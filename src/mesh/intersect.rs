@@ -37,7 +37,7 @@ pub(super) struct Tri {
 
 /// Six times the signed volume of (a, b, c, d): positive when d lies on the side the normal
 /// (b - a) x (c - a) points to. Exact in sign.
-fn volume6(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> f64 {
+pub fn volume6(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> f64 {
     let k = |p: [f64; 3]| robust::Coord3D {
         x: p[0],
         y: p[1],

@@ -12,6 +12,7 @@
 
 mod edges;
 mod intersect;
+pub use intersect::volume6;
 pub mod pose;
 mod read;
 pub mod shapes;

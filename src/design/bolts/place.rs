@@ -319,13 +319,20 @@ fn round_keeping_eq11(values: &[f64], cands: &[Candidate], k: usize) -> (Vec<usi
     (chosen, spare)
 }
 
-/// Why stage 1 has no solution: too light even fully loaded, or the C_G cannot be centred;
-/// `fixed_g` is the shell's mass (the solid less every pixel).
+/// Why stage 1 has no solution: too heavy even with no bolt and every pixel cut, too light even
+/// fully loaded, or the C_G cannot be centred; `fixed_g` is the shell's mass (the solid less every
+/// pixel).
 fn explain_infeasible(
     ctx: &DesignContext,
     fixed_g: f64,
     build: &dyn Fn(bool, bool) -> (Problem, Vec<microlp::Variable>),
 ) -> Result<Infeasible> {
+    if fixed_g > ctx.target.mass_g {
+        return Ok(Infeasible::TooHeavy {
+            lightest_g: fixed_g,
+            target_g: ctx.target.mass_g,
+        });
+    }
     let (heaviest, _) = build(false, true);
     let s = heaviest
         .solve()

@@ -318,8 +318,10 @@ fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<O
         }
     }
     // microlp can hit a numerically singular basis on degenerate problems (the casting LP has
-    // wood and cast columns at the same pixels). Retrying with the costs nudged by a few parts in
-    // 1e9, deterministically, takes another pivot path; the first try is the unperturbed problem.
+    // wood and cast columns at the same pixels). Retrying with every cost nudged by at most
+    // 1e-9 x attempt (absolute, in the LP's scaled units: about 1e-5 to 1e-3 of a cost; it moves z_G
+    // by ~0.01 mm at most), deterministically, takes another pivot path. The first try is the
+    // unperturbed problem, so whatever solved before solves the same.
     let mut last = None;
     for attempt in 0..4 {
         match simplex_once(p, f, free, base, rhs, attempt) {
@@ -368,24 +370,11 @@ fn simplex_once(
     for row in &p.extra {
         let mut e = Expression::default();
         let mut rhs = row.rhs;
-        let mut terms = 0;
         for &(i, c) in &row.terms {
             match slot.get(&i) {
-                Some(&j) if c != 0.0 => {
-                    e.add_mul(c, xs[j]);
-                    terms += 1;
-                }
-                Some(_) => {}
+                Some(&j) => e.add_mul(c, xs[j]),
                 None => rhs -= c * base[i],
             }
-        }
-        // A row with no free term is a fixed fact; handed to the simplex as an empty row it makes
-        // its basis singular.
-        if terms == 0 {
-            if rhs < -1e-9 * row.rhs.abs().max(1.0) {
-                return Err(ResolutionError::Infeasible);
-            }
-            continue;
         }
         model.add_constraint(e.leq(rhs));
     }

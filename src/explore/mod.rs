@@ -160,7 +160,8 @@ pub struct Reasons {
     /// A cast pocket.
     pub cast: Option<String>,
     /// Short codes of the same (`too_heavy`, `too_light`, `cannot_center`, `unstable`,
-    /// `no_room`, and `not_needed` for a loading not tried because plywood alone works), in the
+    /// `no_room`, `refused` when the strategy refused the pose or the solver failed, and
+    /// `not_needed` for a loading not tried because plywood alone works), in the
     /// order plywood, bolts, cast; empty where a loading works.
     pub codes: [String; 3],
 }
@@ -192,6 +193,8 @@ pub struct ExploreReport {
     pub intervals: Intervals,
     /// Pixel size of the LPs (mm).
     pub pixel_mm: f64,
+    /// Pixel size of the bolt strategy's LPs (mm): [`BOLT_PIXEL_MM`] when `pixel_mm` is coarser.
+    pub bolt_pixel_mm: f64,
     /// Wall time of the sweep, preparation included (ms).
     pub wall_ms: f64,
 }
@@ -244,11 +247,6 @@ impl Explorer {
         &self.prep
     }
 
-    /// Wall time of the preparation (ms).
-    pub fn prepare_ms(&self) -> f64 {
-        self.prepare_ms
-    }
-
     /// The verdict at waterline `h_mm` above the lowest point.
     pub fn at(&self, h_mm: f64) -> Result<WaterlineVerdict> {
         let height = self.posed_height_mm();
@@ -259,14 +257,16 @@ impl Explorer {
         }
         let (_, target) = self.prep.target_at(h_mm)?;
         let ctx = self.prep.context(target);
-        let plywood = plan_kind(&ctx, LoadKind::None, &self.catalog, &self.opts)?;
+        let plywood = Outcome::of(plan_kind(&ctx, LoadKind::None, &self.catalog, &self.opts));
         // Loading only adds mass (steel and cement are denser than the wood they replace), so a
         // request too heavy for plywood is too heavy for every loading; and where plywood alone
         // works no loading is needed. Only the rest pays for the bolt and casting plans.
         let (bolts, cast) = match &plywood {
-            Ok(_) => (None, None),
-            Err(w @ Infeasible::TooHeavy { .. }) => (Some(Err(w.clone())), Some(Err(w.clone()))),
-            Err(_) => {
+            Outcome::Works(_) => (Outcome::NotTried, Outcome::NotTried),
+            Outcome::Fails(w @ Infeasible::TooHeavy { .. }) => {
+                (Outcome::Fails(w.clone()), Outcome::Fails(w.clone()))
+            }
+            _ => {
                 let bolt_ctx = DesignContext {
                     grid: self.bolt_grid.as_ref().unwrap_or(&self.prep.grid),
                     ..self.prep.context(target)
@@ -275,11 +275,11 @@ impl Explorer {
                     || plan_kind(&bolt_ctx, LoadKind::Bolts, &self.catalog, &self.opts),
                     || plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts),
                 );
-                (Some(b?), Some(c?))
+                (Outcome::of(b), Outcome::of(c))
             }
         };
         let outcome = [
-            (LoadKind::None, Some(plywood)),
+            (LoadKind::None, plywood),
             (LoadKind::Bolts, bolts),
             (LoadKind::Cast, cast),
         ];
@@ -320,6 +320,7 @@ impl Explorer {
             intervals: intervals(&waterlines),
             waterlines,
             pixel_mm: self.opts.pixel_mm,
+            bolt_pixel_mm: self.opts.pixel_mm.min(BOLT_PIXEL_MM),
             wall_ms: self.prepare_ms + start.elapsed().as_secs_f64() * 1e3,
         })
     }
@@ -331,6 +332,35 @@ fn unit(v: [f64; 3]) -> [f64; 3] {
     if n > 0.0 { v.map(|x| x / n) } else { v }
 }
 
+/// What one loading's plan came to at one waterline.
+enum Outcome {
+    /// A design exists (boxed: a plan is large, the other outcomes small).
+    Works(Box<Plan>),
+    /// The request is well posed and has no design, explained.
+    Fails(Infeasible),
+    /// The strategy refused the pose (no pour channel fits, layers not stacked upward) or the
+    /// solver failed: the message, kept as this waterline's reason rather than ending the sweep.
+    Refused(String),
+    /// Not tried: plywood alone works.
+    NotTried,
+}
+
+impl Outcome {
+    fn of(r: Result<std::result::Result<Plan, Infeasible>>) -> Outcome {
+        match r {
+            Ok(Ok(p)) => Outcome::Works(Box::new(p)),
+            Ok(Err(w)) => Outcome::Fails(w),
+            Err(e) => Outcome::Refused(e.to_string()),
+        }
+    }
+    fn plan(&self) -> Option<&Plan> {
+        match self {
+            Outcome::Works(p) => Some(p),
+            _ => None,
+        }
+    }
+}
+
 /// The verdict from the three loadings' outcomes.
 fn verdict(
     h_mm: f64,
@@ -338,13 +368,13 @@ fn verdict(
     min_mass_g: f64,
     solid_mass_g: f64,
     target_mass_g: f64,
-    outcome: &[(LoadKind, Option<std::result::Result<Plan, Infeasible>>)],
+    outcome: &[(LoadKind, Outcome)],
 ) -> WaterlineVerdict {
     let gm = |k: LoadKind| {
         outcome
             .iter()
             .find(|(kind, _)| *kind == k)
-            .and_then(|(_, r)| r.as_ref()?.as_ref().ok())
+            .and_then(|(_, r)| r.plan())
             .map(|p| p.solution.gm_mm)
     };
     let (gp, gb, gc) = (gm(LoadKind::None), gm(LoadKind::Bolts), gm(LoadKind::Cast));
@@ -352,22 +382,24 @@ fn verdict(
         outcome
             .iter()
             .find(|(kind, _)| *kind == k)
-            .and_then(|(_, r)| r.as_ref()?.as_ref().ok())
+            .and_then(|(_, r)| r.plan())
     };
-    let why = |(kind, r): &(LoadKind, Option<std::result::Result<Plan, Infeasible>>)| match r {
-        None => Some((
+    let why = |(kind, r): &(LoadKind, Outcome)| match r {
+        Outcome::Works(_) => None,
+        Outcome::NotTried => Some((
             *kind,
             "not needed: plywood alone works here".to_string(),
             "not_needed".to_string(),
         )),
-        Some(r) => r.as_ref().err().map(|w| {
+        Outcome::Refused(msg) => Some((*kind, msg.clone(), "refused".to_string())),
+        Outcome::Fails(w) => {
             let process = match kind {
                 LoadKind::Bolts => Process::Bolts,
                 LoadKind::Cast => Process::Cast,
                 _ => Process::Plywood,
             };
-            (*kind, explain(w, process), code(w))
-        }),
+            Some((*kind, explain(w, process), code(w)))
+        }
     };
     let whys: Vec<(LoadKind, String, String)> = outcome.iter().filter_map(why).collect();
     let text_of = |k: LoadKind| {
@@ -470,8 +502,8 @@ impl ExploreReport {
     /// Readable lines: one row per waterline, then the intervals.
     pub fn render(&self) -> String {
         let mut s = format!(
-            "{}: waterline sweep, {} mm pixels, posed height {:.1} mm\n",
-            self.mesh, self.pixel_mm, self.posed_height_mm
+            "{}: waterline sweep, {} mm pixels ({} mm for bolts), posed height {:.1} mm\n",
+            self.mesh, self.pixel_mm, self.bolt_pixel_mm, self.posed_height_mm
         );
         s += "  waterline          target g   lightest g    solid g  plywood bolts cast   best GM mm  note\n";
         for w in &self.waterlines {

@@ -263,48 +263,47 @@ fn feasibility_agrees_with_design_on_spot_on_its_side_at_3700_cm3() {
     assert_eq!(ws.len(), 19);
     // One waterline in the middle of plywood's longest feasible interval, one where nothing
     // works or plywood alone does not (the sweep's lowest such waterline).
-    let mut picks = Vec::new();
-    if let Some(p) = middle_of_longest(&sweep["intervals"]["none"]) {
-        picks.push(p);
+    // Plywood alone in the middle of its longest interval and at the lowest and highest
+    // waterlines where it fails; bolts in the middle of theirs. Each `--load` as the CLI names it
+    // with the verdict's key.
+    let mut picks: Vec<(f64, &str, &str)> = Vec::new();
+    for (kind, key) in [("none", "plywood"), ("bolts", "bolts")] {
+        if let Some(p) = middle_of_longest(&sweep["intervals"][kind]) {
+            picks.push((p, kind, key));
+        }
     }
-    if let Some(w) = ws.iter().find(|w| w["plywood"] == false) {
-        picks.push(w["waterline_pct"].as_f64().unwrap());
+    let failing: Vec<f64> = ws
+        .iter()
+        .filter(|w| w["plywood"] == false)
+        .map(|w| w["waterline_pct"].as_f64().unwrap().round())
+        .collect();
+    for p in [failing.first(), failing.last()].into_iter().flatten() {
+        picks.push((*p, "none", "plywood"));
     }
-    assert!(!picks.is_empty());
-    for pct in picks {
+    assert!(picks.len() >= 3, "{picks:?} from {}", sweep["intervals"]);
+    for (pct, load, key) in picks {
         let v = s.post(
             "/api/feasibility",
-            &format!(r#"{{{pose}, "waterline_pct": {pct}, "load": "none"}}"#),
+            &format!(r#"{{{pose}, "waterline_pct": {pct}, "load": "{load}"}}"#),
         );
         assert_eq!(v.status, 200, "{}", v.text);
         let v = v.json();
-        let out = dir.path().join(format!("design-{pct}"));
+        let out = dir.path().join(format!("design-{pct}-{load}"));
         let o = bin()
-            .args([
-                "design",
-                &spot,
-                "--up",
-                "1,0,0",
-                "--load",
-                "none",
-                "--no-verify",
-            ])
-            .args([
-                "--scale",
-                &scale.to_string(),
-                "--out",
-                out.to_str().unwrap(),
-            ])
+            .args(["design", &spot, "--up", "1,0,0", "--no-verify"])
+            .args(["--load", load, "--scale", &scale.to_string()])
+            .arg("--out")
+            .arg(&out)
             .arg(format!("--waterline={pct}%"))
             .output()
             .unwrap();
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(
-            v["plywood"] == true,
+            v[key] == true,
             o.status.success(),
-            "waterline {pct} %: the preview says {v}, design says {stderr}"
+            "waterline {pct} % with --load {load}: the preview says {v}, design says {stderr}"
         );
-        println!("waterline {pct} %: preview {v}");
+        println!("waterline {pct} %, --load {load}: {key} {}", v[key]);
         let cmd = v["command"].as_str().unwrap();
         assert!(cmd.contains(&format!("--waterline {pct}%")), "{cmd}");
     }

@@ -261,6 +261,23 @@ fn feasibility_agrees_with_design_on_spot_on_its_side_at_3700_cm3() {
     same(&sweep, &cli_json(&args), "explore");
     let ws = sweep["waterlines"].as_array().unwrap();
     assert_eq!(ws.len(), 19);
+    // The ranking of up-directions equals `explore --orientations`.
+    let ranked = s.post(
+        "/api/orientations",
+        &format!(r#"{{"scale": {scale}, "waterline_pct": 40, "orientations": 6}}"#),
+    );
+    assert_eq!(ranked.status, 200, "{}", ranked.text);
+    let mut args = vec![
+        "explore",
+        &spot,
+        "--orientations",
+        "6",
+        "--waterline",
+        "40%",
+    ];
+    args.extend(["--json", "--scale", &scale_text, "--out"]);
+    args.push(cli_out.to_str().unwrap());
+    same(&ranked.json(), &cli_json(&args), "orientations");
     // One waterline in the middle of plywood's longest feasible interval, one where nothing
     // works or plywood alone does not (the sweep's lowest such waterline).
     // Plywood alone in the middle of its longest interval and at the lowest and highest

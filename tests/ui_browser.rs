@@ -263,6 +263,15 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
     );
     b.screenshot(&shots, "1-loaded.png");
 
+    // The ranking of up-directions: buttons, best first.
+    b.js("document.getElementById('rank-btn').click()");
+    let ranked = b.wait_for(
+        "return document.querySelectorAll('#ranking button').length",
+        Duration::from_secs(300),
+        "the ranking of up-directions",
+    );
+    assert_eq!(ranked, 8, "ranked up-directions");
+
     // "Lay this face down": a click on the model in face mode sets up = -normal of the face hit.
     let up = b.js(
         "document.querySelector('input[name=mode][value=face]').checked = true; \

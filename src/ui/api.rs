@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 use crate::design::DesignOptions;
 use crate::explore::orient::{Source, candidates};
 use crate::explore::{DEFAULT_PIXEL_MM, ExploreOptions, Explorer};
-use crate::mesh::pose::PoseSpec;
+use crate::mesh::pose::{PoseSpec, Waterline};
 use crate::physics::analyze::AnalyzeOptions;
 use crate::ui::request::{self, ApiError, Body, shell_quote, to_json};
 use crate::ui::{Current, Preview, State};
@@ -23,6 +23,9 @@ pub const PREVIEW_PIXEL_MM: f64 = DEFAULT_PIXEL_MM;
 /// Up directions offered as snap buttons: the six principal-axis senses and the largest resting
 /// faces.
 const CANDIDATES: usize = 14;
+
+/// Up-directions the page's ranking tries.
+const DEFAULT_ORIENTATIONS: usize = 8;
 
 /// Result of an endpoint: a JSON object or an error for the page.
 pub type ApiResult = std::result::Result<Value, ApiError>;
@@ -286,6 +289,26 @@ pub fn explore(state: &State, body: &[u8]) -> ApiResult {
     }
     let report = report?;
     to_json(&report)
+}
+
+/// `POST /api/orientations`: `orientations` up-directions (principal axes, resting faces, an
+/// even spread) ranked at the waterline (40 % unless given), as `buoyant explore --orientations N
+/// --json`.
+pub fn orientations(state: &State, body: &[u8]) -> ApiResult {
+    let b = request::parse(body)?;
+    let n = b.orientations(DEFAULT_ORIENTATIONS)?;
+    let w = b.waterline()?.unwrap_or(Waterline::Fraction(0.40));
+    let cur = state.current()?;
+    let key = ExplorerKey {
+        version: cur.version,
+        pose: b.pose()?,
+        fluid_density_g_cm3: b.fluid_density()?,
+        material: material(&b),
+    };
+    let opts = explore_options(state, &key, &cur.path);
+    to_json(&crate::explore::rank::rank_orientations(
+        &cur.path, &opts, n, w,
+    )?)
 }
 
 /// The `buoyant make` line reproducing request `b` on the current mesh with `--load load`.

@@ -163,6 +163,7 @@ fn route(state: &Arc<State>, method: &Method, path: &str, body: &[u8]) -> Answer
         (Method::Post, "/api/analyze") => api::analyze(state, body),
         (Method::Post, "/api/feasibility") => api::feasibility(state, body),
         (Method::Post, "/api/explore") => api::explore(state, body),
+        (Method::Post, "/api/orientations") => api::orientations(state, body),
         (Method::Post, "/api/design") => work::design(state, body),
         (Method::Post, "/api/make") => work::make(state, body),
         (Method::Post, "/api/send") => work::send(state, body),
@@ -188,7 +189,8 @@ fn route(state: &Arc<State>, method: &Method, path: &str, body: &[u8]) -> Answer
             404,
             format!(
                 "no {method} {path} here: the page is GET /, the API is under /api/ (mesh, \
-                 upload, analyze, feasibility, explore, design, make, send, job/ID, sheet/N.svg)"
+                 upload, analyze, feasibility, explore, orientations, design, make, send, job/ID, \
+                 sheet/N.svg)"
             ),
         )),
     };

@@ -48,6 +48,8 @@ pub struct Body {
     pub speedup: Option<f64>,
     /// Waterlines of an explore sweep (% of the height); explore's default when absent.
     pub waterlines_pct: Option<Vec<f64>>,
+    /// Up-directions to rank (`explore --orientations N`).
+    pub orientations: Option<usize>,
 }
 
 /// An HTTP error: status and the message shown on the page.
@@ -228,6 +230,25 @@ impl Body {
         Ok(s)
     }
 
+    /// How many up-directions to rank: `default` unless given; from 1 to 50 (each is a new
+    /// slicing, about half a second on Spot).
+    pub fn orientations(&self, default: usize) -> Result<usize> {
+        if self.up.is_some() || self.rotate.is_some() {
+            return Err(Error::Invalid(
+                "the ranking tries its own up-directions: leave out up and rotate (like \
+                 --orientations with --up)"
+                    .into(),
+            ));
+        }
+        let n = self.orientations.unwrap_or(default);
+        if !(1..=50).contains(&n) {
+            return Err(Error::Invalid(format!(
+                "orientations {n} must be from 1 to 50"
+            )));
+        }
+        Ok(n)
+    }
+
     /// The waterlines of an explore sweep (%), each in (0, 100), if given.
     pub fn waterlines_pct(&self) -> Result<Option<Vec<f64>>> {
         let Some(w) = &self.waterlines_pct else {
@@ -364,6 +385,20 @@ mod tests {
         assert!(b.fluid_density().is_err());
         assert!(b.speedup(10.0).is_err());
         assert!(b.time_budget_s(5.0).is_err());
+        let o = parse(br#"{"orientations": 0}"#).unwrap();
+        assert!(
+            o.orientations(8)
+                .unwrap_err()
+                .to_string()
+                .contains("from 1 to 50")
+        );
+        let o = parse(br#"{"orientations": 4, "up": [1, 0, 0]}"#).unwrap();
+        assert!(
+            o.orientations(8)
+                .unwrap_err()
+                .to_string()
+                .contains("leave out up")
+        );
         let w = parse(br#"{"waterlines_pct": [10, 100]}"#).unwrap();
         assert!(w.waterlines_pct().unwrap_err().to_string().contains("100"));
     }

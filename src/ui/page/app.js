@@ -242,6 +242,34 @@ function showSnaps(cands) {
   }
 }
 
+// explore's ranking of up-directions at the current size and waterline, as buttons, best first.
+async function onRank() {
+  const body = poseBody();
+  delete body.up;
+  body.waterline_pct = ui.waterlinePct;
+  $("rank-btn").disabled = true;
+  $("ranking").textContent = "ranking (a few seconds)...";
+  try {
+    const r = await api("/api/orientations", body);
+    const box = $("ranking");
+    box.innerHTML = "";
+    for (const o of r.orientations) {
+      const b = document.createElement("button");
+      const v = o.verdict;
+      const what = v ? verdictText(v)[1] + (v.gm_mm === null ? "" : `, GM ${fmt(v.gm_mm, 1)} mm`) : o.error;
+      b.textContent = `${o.rank}. ${o.up.map((x) => +x.toFixed(2)).join(",")}: ${what}`;
+      b.className = "rank " + (v ? verdictText(v)[0] : "none");
+      b.addEventListener("click", () => setUp(o.up));
+      box.appendChild(b);
+    }
+  } catch (e) {
+    $("ranking").textContent = "";
+    showError(e.message);
+  } finally {
+    $("rank-btn").disabled = false;
+  }
+}
+
 function onWaterline() {
   ui.waterlinePct = parseFloat($("waterline").value);
   updateWaterText();
@@ -392,6 +420,7 @@ function init() {
   $("up-btn").addEventListener("click", () => setUp($("up").value.split(",").map(Number)));
   for (const id of ["size", "size-mode", "fluid"]) $(id).addEventListener("change", poseChanged);
   $("design-btn").addEventListener("click", onDesign);
+  $("rank-btn").addEventListener("click", onRank);
   $("make-btn").addEventListener("click", onMake);
   $("send-btn").addEventListener("click", onSend);
   $("upload").addEventListener("change", onUpload);

@@ -181,9 +181,17 @@ pub fn write_job_with(
     let kerf = applied_kerf_mm(&machine);
     check_tolerance(opts, &machine)?;
     let bed = [machine.bed.width_mm, machine.bed.height_mm];
-    let laid = layout::lay_out(design, &opts.layout, sheet.sheet, bed, kerf, &stage)?;
+    let sheets = |n: usize| progress.sheets(n);
+    let laid = layout::lay_out(
+        design,
+        &opts.layout,
+        sheet.sheet,
+        bed,
+        kerf,
+        &stage,
+        &sheets,
+    )?;
     let job = &laid.job;
-    // The nester reports when it returns; a per-sheet count would need a hook inside it.
     progress.sheets(laid.report.sheets_used);
     let mut files: Vec<PathBuf> = Vec::new();
     let job_json = dir.join("job.json");

@@ -111,7 +111,8 @@ fn best_strip(design: &DesignFile, popts: &PartsOptions, no: &NestOptions) -> Op
 }
 
 /// Lay out `design` on sheets of `sheet` clipped to a bed of `bed_mm` (width, height), with cut
-/// paths offset by half of `kerf_mm`. `stage` is told when each stage starts (for a progress bar).
+/// paths offset by half of `kerf_mm`. `stage` is told when each stage starts and `sheets` the sheet
+/// count of the best packing so far (for a progress bar).
 pub fn lay_out(
     design: &DesignFile,
     opts: &LayoutOptions,
@@ -119,6 +120,7 @@ pub fn lay_out(
     bed_mm: [f64; 2],
     kerf_mm: f64,
     stage: &dyn Fn(&str),
+    sheets: &dyn Fn(usize),
 ) -> Result<Layout> {
     let mut no = NestOptions::new(sheet);
     no.bed_mm = Some(bed_mm);
@@ -146,7 +148,7 @@ pub fn lay_out(
         // the piece that does not fit).
         None => parts::build(design, &popts)?.pieces,
     };
-    let layouts = nest::nest(&nest_parts_of(&pieces), &no)?;
+    let layouts = nest::nest_reporting(&nest_parts_of(&pieces), &no, sheets)?;
     stage("job");
     let job_parts: Vec<_> = pieces.iter().map(|p| p.to_job_part()).collect();
     let job = Job {

@@ -53,6 +53,7 @@ impl Nester<'_> {
         first: Vec<SheetState>,
         n_interleave: usize,
         start: Instant,
+        on_sheets: &dyn Fn(usize),
     ) -> Result<Outcome> {
         let mut best_order = base_order;
         let mut best = first;
@@ -84,6 +85,7 @@ impl Nester<'_> {
                 best = cand;
                 best_order = order;
                 stale = 0;
+                on_sheets(best.len());
             } else {
                 stale += 1;
             }

@@ -314,11 +314,22 @@ pub struct SheetLayouts {
 /// (degenerate or self-intersecting outline), and a part that fits no empty sheet, naming its id and
 /// its size against the usable sheet.
 pub fn nest(parts: &[NestPart], opts: &NestOptions) -> Result<SheetLayouts> {
+    nest_reporting(parts, opts, &|_| {})
+}
+
+/// [`nest`], telling `on_sheets` the sheet count of the best layout so far: once the first
+/// layout is done, then at every improvement (never more sheets than the call before).
+pub fn nest_reporting(
+    parts: &[NestPart],
+    opts: &NestOptions,
+    on_sheets: &dyn Fn(usize),
+) -> Result<SheetLayouts> {
     let start = Instant::now();
     let nester = Nester::new(parts, opts)?;
     let base_order = nester.largest_first();
     let (first, n_interleave) = nester.first_layout(&base_order)?;
-    let outcome = nester.improve(base_order, first, n_interleave, start)?;
+    on_sheets(first.len());
+    let outcome = nester.improve(base_order, first, n_interleave, start, on_sheets)?;
     Ok(nester.finish(outcome, start.elapsed()))
 }
 
@@ -571,6 +582,30 @@ mod tests {
         });
         o.improve_iterations = 0;
         o
+    }
+
+    #[test]
+    fn the_sheet_count_is_reported_as_the_search_goes() {
+        let seed = 7;
+        println!("seed {seed}");
+        let parts = demo_parts(30, seed);
+        let mut o = NestOptions::new(SheetSize {
+            width_mm: 300.0,
+            height_mm: 300.0,
+            margin_mm: 5.0,
+        });
+        o.improve_iterations = 30;
+        o.seed = seed;
+        let seen = RefCell::new(Vec::new());
+        let l = nest_reporting(&parts, &o, &|n| seen.borrow_mut().push(n)).unwrap();
+        let seen = seen.into_inner();
+        assert!(!seen.is_empty());
+        assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{seen:?}");
+        assert_eq!(*seen.last().unwrap(), l.report.sheets_used, "{seen:?}");
+        // The same search without the hook gives the same layout.
+        let plain = nest(&parts, &o).unwrap();
+        assert_eq!(plain.report.sheets_used, l.report.sheets_used);
+        assert_eq!(plain.report.iterations, l.report.iterations);
     }
 
     #[test]

@@ -183,6 +183,7 @@ fn the_same_request_gives_the_same_answer() {
 #[test]
 fn orientations_are_ranked_by_gm() {
     let spot = data("spot.stl");
+    let ranked = tempfile::tempdir().unwrap();
     let o = run(&[
         "explore",
         spot.to_str().unwrap(),
@@ -190,8 +191,11 @@ fn orientations_are_ranked_by_gm() {
         "100",
         "--orientations",
         "10",
+        "--out",
+        ranked.path().to_str().unwrap(),
         "--json",
     ]);
+    assert!(ranked.path().join("explore.json").exists());
     let r = json(&o);
     let rows = r["orientations"].as_array().unwrap();
     assert_eq!(rows.len(), 10);
@@ -278,7 +282,7 @@ fn bad_input_is_refused_with_the_fix() {
             "strictly between 0 and 100",
         ),
         (
-            vec!["explore", spot, "--orientations", "0"],
+            vec!["explore", spot, "--orientations", "0", "--out", out],
             "between 1 and 500",
         ),
         (

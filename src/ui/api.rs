@@ -1,5 +1,5 @@
-//! The preview endpoints: the mesh, uploads, analyze, feasibility and the explore sweep. They
-//! answer the CLI's `--json` objects; a preview overtaken by a newer one of its kind answers 409
+//! The preview endpoints: the mesh, uploads, analyze, feasibility, the explore sweep and the
+//! ranking of up-directions. They answer the CLI's `--json` objects; a preview overtaken by a newer one of its kind answers 409
 //! without doing its heavy part ("latest wins").
 
 use std::path::Path;

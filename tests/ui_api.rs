@@ -179,10 +179,17 @@ fn bad_requests_are_4xx_with_a_message_and_the_server_goes_on() {
         "/api/sheet/../../etc/passwd",
         "/api/sheet/%2e%2e%2fpasswd.svg",
     ] {
+        let host = s.url.trim_start_matches("http://").trim_end_matches('/');
         let a = s.raw(&format!(
-            "GET {p} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"
+            "GET {p} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"
         ));
-        assert!((400..500).contains(&a.status), "{p}: {}", a.status);
+        // 400 or 404 from the router, not the host check's 421.
+        assert!(
+            matches!(a.status, 400 | 404),
+            "{p}: {} {}",
+            a.status,
+            a.text
+        );
         assert!(!a.text.contains("root:"), "{p}: {}", a.text);
         alive(&s);
     }
@@ -509,4 +516,49 @@ fn bin_kill(pid: &str) -> bool {
         .args(["-INT", pid])
         .status()
         .is_ok_and(|s| s.success())
+}
+
+#[test]
+fn other_sites_cannot_use_the_server() {
+    let (dir, s, _) = spot_server();
+    let host = s
+        .url
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
+    let port = host.rsplit(':').next().unwrap().to_string();
+    // DNS rebinding: a foreign name pointed at 127.0.0.1 must not read the model.
+    let a = s.raw(&format!(
+        "GET /api/mesh HTTP/1.1\r\nHost: evil.example:{port}\r\nConnection: close\r\n\r\n"
+    ));
+    assert_eq!(a.status, 421, "{}", a.text);
+    assert!(!a.text.contains("vertices"), "{}", a.text);
+    // A foreign page posting (browsers send its Origin even in no-cors mode): no upload, no job.
+    let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    let a = s.raw(&format!(
+        "POST /api/upload HTTP/1.1\r\nHost: {host}\r\nOrigin: http://evil.example\r\n\
+         Content-Type: text/plain\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{obj}",
+        obj.len()
+    ));
+    assert_eq!(a.status, 403, "{}", a.text);
+    let uploads = dir.path().join("uploads");
+    let n = std::fs::read_dir(&uploads).map_or(0, |d| d.count());
+    assert_eq!(n, 0, "a refused upload wrote a file");
+    assert_eq!(s.get("/api/mesh").json()["name"], "spot");
+    let body = r#"{"up":[1,0,0],"height_mm":100,"waterline_pct":40}"#;
+    let a = s.raw(&format!(
+        "POST /api/design HTTP/1.1\r\nHost: {host}\r\nOrigin: http://evil.example\r\n\
+         Content-Type: text/plain\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    ));
+    assert_eq!(a.status, 403, "{}", a.text);
+    // The page's own origin is served.
+    let body = r#"{"up":[1,0,0],"height_mm":100,"waterline_pct":40}"#;
+    let a = s.raw(&format!(
+        "POST /api/analyze HTTP/1.1\r\nHost: {host}\r\nOrigin: http://{host}\r\n\
+         Content-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    ));
+    assert_eq!(a.status, 200, "{}", a.text);
+    alive(&s);
 }

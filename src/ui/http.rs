@@ -79,6 +79,54 @@ impl Answer {
     }
 }
 
+/// The value of header `name` (case-insensitive), if any.
+fn header<'a>(req: &'a Request, name: &str) -> Option<&'a str> {
+    req.headers()
+        .iter()
+        .find(|h| h.field.as_str().as_str().eq_ignore_ascii_case(name))
+        .map(|h| h.value.as_str())
+}
+
+/// Refuse requests another web page could make the user's browser send. A `Host` other than the
+/// server's own name is DNS rebinding (a foreign site's name pointed at 127.0.0.1, reading the
+/// model and jobs); an `Origin` other than the page's own is a foreign site posting (uploading,
+/// starting designs), which browsers send even in `no-cors` mode. Clients that are not browsers
+/// send no `Origin`.
+fn check_origin(req: &Request, port: u16, listen: std::net::IpAddr) -> Result<(), ApiError> {
+    let host = header(req, "Host").unwrap_or("");
+    let own = [
+        format!("127.0.0.1:{port}"),
+        format!("localhost:{port}"),
+        format!("[::1]:{port}"),
+        match listen {
+            std::net::IpAddr::V6(ip) => format!("[{ip}]:{port}"),
+            std::net::IpAddr::V4(ip) => format!("{ip}:{port}"),
+        },
+    ];
+    // Listening on every interface (`--listen 0.0.0.0`, warned about) the names users type are
+    // unknown; the Origin check below still holds.
+    if !listen.is_unspecified() && !own.iter().any(|o| o.eq_ignore_ascii_case(host)) {
+        return Err(ApiError::new(
+            421,
+            format!(
+                "this server answers only to http://127.0.0.1:{port}/ (the request was for host {host:?}); \
+                 open the address `buoyant ui` printed"
+            ),
+        ));
+    }
+    if let Some(origin) = header(req, "Origin") {
+        if !origin.eq_ignore_ascii_case(&format!("http://{host}")) {
+            return Err(ApiError::new(
+                403,
+                format!(
+                    "requests from another site ({origin}) are refused: use the page at http://{host}/"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Serve `req` and answer it.
 pub(super) fn handle(state: &Arc<State>, mut req: Request) {
     let method = req.method().clone();
@@ -89,7 +137,8 @@ pub(super) fn handle(state: &Arc<State>, mut req: Request) {
     } else {
         MAX_JSON_BYTES
     };
-    let answer = match read_body(&mut req, limit) {
+    let checked = check_origin(&req, state.port, state.opts.listen);
+    let answer = match checked.and_then(|()| read_body(&mut req, limit)) {
         Ok(body) => catch_unwind(AssertUnwindSafe(|| route(state, &method, &path, &body)))
             .unwrap_or_else(|p| Answer::error(&ApiError::new(500, panic_text(&*p)))),
         Err(e) => Answer::error(&e),

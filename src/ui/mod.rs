@@ -61,6 +61,8 @@ struct Current {
 /// The server's shared state.
 struct State {
     opts: UiOptions,
+    /// The port the server listens on (the `Host` it answers to).
+    port: u16,
     mesh: Mutex<Option<Current>>,
     jobs: jobs::Jobs,
     /// Latest request number per preview kind: a superseded request skips its heavy part.
@@ -144,6 +146,7 @@ pub fn serve(opts: UiOptions) -> Result<()> {
     use std::io::Write;
     let _ = std::io::stdout().flush();
     let state = Arc::new(State {
+        port: bound.port(),
         opts,
         mesh: Mutex::new(mesh),
         jobs: jobs::Jobs::default(),

@@ -562,3 +562,24 @@ fn other_sites_cannot_use_the_server() {
     assert_eq!(a.status, 200, "{}", a.text);
     alive(&s);
 }
+
+#[test]
+fn a_model_too_big_for_a_live_preview_is_refused_at_once() {
+    let (_dir, s, _) = spot_server();
+    let t = std::time::Instant::now();
+    let a = s.post(
+        "/api/feasibility",
+        r#"{"up":[0,1,0],"height_mm":1500,"waterline_pct":40}"#,
+    );
+    assert_eq!(a.status, 422, "{}", a.text);
+    let msg = a.json()["error"].as_str().unwrap().to_string();
+    assert!(msg.contains("too big for a live preview"), "{msg}");
+    assert!(t.elapsed().as_secs_f64() < 10.0, "{:?}", t.elapsed());
+    // The next, ordinary preview is answered.
+    let a = s.post(
+        "/api/feasibility",
+        r#"{"up":[1,0,0],"height_mm":100,"waterline_pct":40}"#,
+    );
+    assert_eq!(a.status, 200, "{}", a.text);
+    assert_eq!(a.json()["plywood"], true, "{}", a.text);
+}

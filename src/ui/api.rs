@@ -181,22 +181,58 @@ fn explorer_for(
         fluid_density_g_cm3: b.fluid_density()?,
         material: material(b),
     };
-    // One build at a time: a pose change while another pose is being prepared waits here, and
-    // gives up if a newer request came meanwhile.
-    let mut cache = state.explorer.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(c) = cache.as_ref().filter(|c| c.key == key) {
-        return Ok(Some(c.explorer.clone()));
+    {
+        let cache = state.explorer.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = cache.as_ref().filter(|c| c.key == key) {
+            return Ok(Some(c.explorer.clone()));
+        }
     }
     if state.superseded(kind, n) {
         return Ok(None);
     }
+    check_preview_size(state, &cur.path, &key)?;
+    // Built without holding the cache, so a slow pose never blocks the previews of the next one;
+    // it is kept only if no newer request came while it was built.
     let opts = explore_options(state, &key, &cur.path);
     let explorer = Arc::new(Explorer::new(&cur.path, &opts)?);
+    if state.superseded(kind, n) {
+        return Ok(None);
+    }
+    let mut cache = state.explorer.lock().unwrap_or_else(|e| e.into_inner());
     *cache = Some(CachedExplorer {
         key,
         explorer: explorer.clone(),
     });
     Ok(Some(explorer))
+}
+
+/// Most fill cells a live preview prepares, counted at the bolt strategy's pixel: about a
+/// 30-litre model on 1/8 in plywood; Spot at 3,700 cm3 has 73,000. Beyond it a preview would
+/// take minutes and gigabytes.
+pub const MAX_PREVIEW_CELLS: f64 = 600_000.0;
+
+/// Refuse (422) a pose whose model is too big for a live preview, with the way out.
+fn check_preview_size(state: &State, path: &Path, key: &ExplorerKey) -> Result<(), ApiError> {
+    let loaded = crate::mesh::load(path, &state.opts.load)?;
+    let posed = crate::mesh::pose::pose_file(&loaded.mesh, &key.pose, path)?;
+    let volume_mm3 = posed.mesh().volume_and_centroid().0;
+    let t_mm = crate::profiles::Catalog::new(None)
+        .sheet(&key.material)?
+        .thickness_mm;
+    let pixel_mm = crate::explore::BOLT_PIXEL_MM;
+    let cells = volume_mm3 / (t_mm * pixel_mm * pixel_mm);
+    if cells > MAX_PREVIEW_CELLS {
+        return Err(ApiError::new(
+            422,
+            format!(
+                "the model posed this way is {:.0} cm3, {cells:.0} fill cells of {pixel_mm} mm: too big \
+                 for a live preview (at most {MAX_PREVIEW_CELLS:.0}); make it smaller on the page, or \
+                 run `buoyant explore` with a coarser --pixel",
+                volume_mm3 / 1000.0
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Run `work` for request `n` of `kind` once no other request of that kind computes, unless a

@@ -47,11 +47,18 @@ fn have_browser() -> bool {
         .output()
         .is_ok_and(|o| o.stdout.trim_ascii() == b"0");
     if root {
-        let _ = Command::new("apt-get")
-            .args(["install", "-y", "-q", "chromium", "chromium-driver"])
-            .env("DEBIAN_FRONTEND", "noninteractive")
-            .stdout(Stdio::null())
-            .status();
+        // A fresh machine's package lists are empty: update first.
+        for args in [
+            &["update", "-q"][..],
+            &["install", "-y", "-q", "chromium", "chromium-driver"],
+        ] {
+            let _ = Command::new("apt-get")
+                .args(args)
+                .env("DEBIAN_FRONTEND", "noninteractive")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status();
+        }
     }
     present()
 }
@@ -234,9 +241,18 @@ fn change_and_wait(b: &Browser, script: &str) -> f64 {
 #[test]
 fn the_page_renders_previews_and_designs_in_a_real_browser() {
     if !have_browser() {
-        println!(
-            "SKIP ui_browser: no {CHROMIUM} / {CHROMEDRIVER} and apt-get could not install them"
+        let msg = format!(
+            "SKIP ui_browser: no {CHROMIUM} / {CHROMEDRIVER} and apt-get could not install them\n"
         );
+        // .ci/run installs the browser first: there a missing browser is a failure, not a skip.
+        assert!(
+            std::env::var_os("BUOYANT_REQUIRE_BROWSER").is_none(),
+            "{msg}"
+        );
+        // Straight to the process's stderr: the test harness captures println!, so the skip
+        // would not show.
+        use std::io::Write;
+        let _ = std::io::stderr().write_all(msg.as_bytes());
         return;
     }
     let shots = shots_dir();

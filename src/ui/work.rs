@@ -263,13 +263,14 @@ fn stream_sim(
                 std::thread::sleep(Duration::from_millis(50));
             }
         });
+        // Set on every way out, a panic included: the scope waits for the progress thread, so
+        // it must stop before the panic can reach the job's catch_unwind.
+        let _stop = StopOnDrop(&done);
         let mut port = CountingPort {
             inner: &mut sim,
             lines: &lines,
         };
-        let r = stream::send(&mut port, program, machine, &opts);
-        done.store(true, Ordering::SeqCst);
-        r
+        stream::send(&mut port, program, machine, &opts)
     });
     let stats = sim.finish(24.0 * 3600.0);
     let r = result?;
@@ -292,4 +293,13 @@ fn stream_sim(
             "rx_overflow_bytes": stats.rx_overflow_bytes,
         },
     }))
+}
+
+/// Sets its flag when dropped.
+struct StopOnDrop<'a>(&'a std::sync::atomic::AtomicBool);
+
+impl Drop for StopOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
 }

@@ -458,9 +458,9 @@ fn layout(a: LayoutDirArgs) -> anyhow::Result<ExitCode> {
 
 fn ui(a: UiArgs) -> anyhow::Result<ExitCode> {
     anyhow::ensure!(
-        (1..=4096).contains(&a.max_upload),
+        (1..=4096).contains(&a.max_upload_mb),
         "--max-upload {} must be from 1 to 4096 MB",
-        a.max_upload
+        a.max_upload_mb
     );
     if !a.listen.is_loopback() {
         eprintln!(
@@ -479,7 +479,7 @@ fn ui(a: UiArgs) -> anyhow::Result<ExitCode> {
         out: a.out,
         listen: a.listen,
         port: a.port,
-        max_upload_bytes: a.max_upload << 20,
+        max_upload_bytes: a.max_upload_mb << 20,
         load: buoyant::mesh::LoadOptions {
             units: a.units.parse()?,
             ..Default::default()

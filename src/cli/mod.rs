@@ -541,8 +541,8 @@ pub(crate) struct UiArgs {
     #[arg(long, default_value = "127.0.0.1")]
     pub(crate) listen: std::net::IpAddr,
     /// Largest mesh upload (MB, powers of 1024).
-    #[arg(long, default_value_t = 64)]
-    pub(crate) max_upload: u64,
+    #[arg(long = "max-upload", default_value_t = 64)]
+    pub(crate) max_upload_mb: u64,
     /// Unit of the numbers in the mesh files: mm, cm, m or in.
     #[arg(long, default_value = "mm")]
     pub(crate) units: String,

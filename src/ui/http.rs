@@ -114,15 +114,15 @@ fn check_origin(req: &Request, port: u16, listen: std::net::IpAddr) -> Result<()
             ),
         ));
     }
-    if let Some(origin) = header(req, "Origin") {
-        if !origin.eq_ignore_ascii_case(&format!("http://{host}")) {
-            return Err(ApiError::new(
-                403,
-                format!(
-                    "requests from another site ({origin}) are refused: use the page at http://{host}/"
-                ),
-            ));
-        }
+    if let Some(origin) = header(req, "Origin")
+        && !origin.eq_ignore_ascii_case(&format!("http://{host}"))
+    {
+        return Err(ApiError::new(
+            403,
+            format!(
+                "requests from another site ({origin}) are refused: use the page at http://{host}/"
+            ),
+        ));
     }
     Ok(())
 }

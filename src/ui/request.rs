@@ -51,7 +51,8 @@ pub struct Body {
 }
 
 /// An HTTP error: status and the message shown on the page.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
 pub struct ApiError {
     /// HTTP status (4xx for the client's mistakes, 5xx for ours).
     pub status: u16,

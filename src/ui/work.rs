@@ -58,14 +58,39 @@ pub fn design(state: &Arc<State>, body: &[u8]) -> ApiResult {
     let st = state.clone();
     let id = state.jobs.start("design", move |h| {
         let _w = lock_work(&st);
-        h.stage("design");
-        h.progress(0, 2);
-        let d = crate::design::design(&cur.path, &opts, &mut Timings::start())?;
-        // A new design makes the old sheets stale.
-        *st.made.lock().unwrap_or_else(|e| e.into_inner()) = None;
         if h.cancelled() {
             return Ok(Value::Null);
         }
+        h.stage("design");
+        h.progress(0, 2);
+        // Designed into a folder of its own and moved into DIR only when it succeeded and was
+        // not cancelled meanwhile: DIR/design.json (what Make lays out) is always the last design
+        // that finished.
+        let staging = st.opts.out.join(".design-staging");
+        let _ = std::fs::remove_dir_all(&staging);
+        std::fs::create_dir_all(&staging).map_err(|e| {
+            crate::Error::Invalid(format!("cannot create {}: {e}", staging.display()))
+        })?;
+        let mut opts = opts;
+        opts.out = staging.clone();
+        let got = crate::design::design(&cur.path, &opts, &mut Timings::start());
+        let moved = match (&got, h.cancelled()) {
+            (Ok(_), false) => {
+                std::fs::rename(staging.join("design.json"), st.opts.out.join("design.json"))
+                    .map_err(|e| {
+                        crate::Error::Invalid(format!("cannot move the design into place: {e}"))
+                    })
+            }
+            _ => Ok(()),
+        };
+        let _ = std::fs::remove_dir_all(&staging);
+        let d = got?;
+        moved?;
+        if h.cancelled() {
+            return Ok(Value::Null);
+        }
+        // A new design makes the old sheets stale.
+        *st.made.lock().unwrap_or_else(|e| e.into_inner()) = None;
         h.stage("verify");
         h.progress(1, 2);
         let v = crate::verify::verify(

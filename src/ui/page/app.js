@@ -93,8 +93,13 @@ function updateWaterText() {
 }
 
 function poseChanged() {
-  // The bar of the old pose would mislead: it comes back with the new pose's sweep.
+  // The bar of the old pose would mislead: it comes back with the new pose's sweep, and a sweep
+  // still coming for the old pose is dropped.
   ui.sweep = null;
+  if (ui.inflight.explore) {
+    ui.inflight.explore.abort();
+    ui.inflight.explore = null;
+  }
   $("bar").innerHTML = "<small>sweeping the waterlines of this pose...</small>";
   if (ui.view) ui.view.setPose(ui.view.R, currentScale());
   updateWaterText();

@@ -372,6 +372,45 @@ fn concurrent_previews_are_answered_or_superseded() {
 }
 
 #[test]
+fn the_latest_preview_is_always_answered_and_each_answer_is_its_own() {
+    let (_dir, s, _) = spot_server();
+    let s = std::sync::Arc::new(s);
+    // A drag: each request a new pose, sent 40 ms after the one before, so they arrive in order.
+    let n = 6;
+    let answers: Vec<(u16, Value)> = std::thread::scope(|scope| {
+        let hs: Vec<_> = (0..n)
+            .map(|i| {
+                let s = s.clone();
+                scope.spawn(move || {
+                    std::thread::sleep(Duration::from_millis(40 * i as u64));
+                    let body = format!(
+                        r#"{{"up": [1, {}, 0], "height_mm": 100, "waterline_pct": {}}}"#,
+                        0.02 * i as f64,
+                        35 + i
+                    );
+                    let a = s.post("/api/feasibility", &body);
+                    (a.status, a.json())
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (i, (status, v)) in answers.iter().enumerate() {
+        match status {
+            // An answer is for its own request, never a neighbour's.
+            200 => assert_eq!(
+                v["waterline_pct"].as_f64().unwrap().round(),
+                (35 + i) as f64,
+                "{v}"
+            ),
+            409 => assert!(i + 1 < n, "the latest request was superseded: {v}"),
+            _ => panic!("{status}: {v}"),
+        }
+    }
+    assert_eq!(answers[n - 1].0, 200, "the latest request is answered");
+}
+
+#[test]
 fn design_make_and_send_run_as_jobs() {
     let (dir, s, spot) = spot_server();
     let spot = spot.as_str();

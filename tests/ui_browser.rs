@@ -7,18 +7,19 @@
 mod ui_common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
-use ui_common::{Server, data};
+use ui_common::{KillOnDrop, Server, data};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
 
 /// chromedriver and one browser session; both end on drop.
 struct Browser {
-    driver: Child,
+    /// Killed when the browser drops, after the session is closed.
+    _driver: KillOnDrop,
     base: String,
     session: String,
     agent: ureq::Agent,
@@ -31,8 +32,7 @@ impl Drop for Browser {
             .agent
             .delete(format!("{}/session/{}", self.base, self.session))
             .call();
-        let _ = self.driver.kill();
-        let _ = self.driver.wait();
+        // The driver is killed when its guard drops, after this.
     }
 }
 
@@ -74,12 +74,14 @@ fn free_port() -> u16 {
 impl Browser {
     fn start() -> Browser {
         let port = free_port();
-        let driver = Command::new(CHROMEDRIVER)
-            .arg(format!("--port={port}"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start chromedriver");
+        let mut driver = KillOnDrop(
+            Command::new(CHROMEDRIVER)
+                .arg(format!("--port={port}"))
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("start chromedriver"),
+        );
         let base = format!("http://127.0.0.1:{port}");
         let agent: ureq::Agent = ureq::Agent::config_builder()
             .http_status_as_error(false)
@@ -88,6 +90,9 @@ impl Browser {
             .into();
         let t = Instant::now();
         while agent.get(format!("{base}/status")).call().is_err() {
+            // A driver that exited (its port taken between free_port and its start) says so.
+            let gone = driver.0.try_wait().ok().flatten();
+            assert!(gone.is_none(), "chromedriver exited: {gone:?}");
             assert!(t.elapsed() < Duration::from_secs(20), "chromedriver not up");
             std::thread::sleep(Duration::from_millis(100));
         }
@@ -121,7 +126,7 @@ impl Browser {
             .unwrap_or_else(|| panic!("no session: {v}"))
             .to_string();
         Browser {
-            driver,
+            _driver: driver,
             base,
             session,
             agent,

@@ -10,21 +10,24 @@ use std::time::Duration;
 
 use serde_json::Value;
 
+/// A child process killed (and reaped) when dropped, a test's panic included.
+pub struct KillOnDrop(pub Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// A `buoyant ui` child process; killed on drop.
 pub struct Server {
-    child: Child,
+    child: KillOnDrop,
     /// Its base URL, from its first stdout line (`http://127.0.0.1:PORT/`).
     pub url: String,
     /// Its output folder.
     pub out: PathBuf,
     agent: ureq::Agent,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 /// A mesh of the repository's test data.
@@ -59,17 +62,20 @@ impl Answer {
 impl Server {
     /// Start `buoyant ui ARGS --out OUT --port 0` and read its URL.
     pub fn start(out: &Path, args: &[&str]) -> Server {
-        let mut child = bin()
-            .arg("ui")
-            .args(args)
-            .arg("--out")
-            .arg(out)
-            .args(["--port", "0"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start buoyant ui");
-        let mut lines = BufReader::new(child.stdout.take().unwrap());
+        // Guarded from the start: a failed check below must not leave the server running.
+        let mut child = KillOnDrop(
+            bin()
+                .arg("ui")
+                .args(args)
+                .arg("--out")
+                .arg(out)
+                .args(["--port", "0"])
+                .stdout(Stdio::piped())
+                .stderr(Stdio::inherit())
+                .spawn()
+                .expect("start buoyant ui"),
+        );
+        let mut lines = BufReader::new(child.0.stdout.take().unwrap());
         let mut first = String::new();
         lines.read_line(&mut first).expect("read the first line");
         // Keep draining stdout so the server never blocks on a full pipe.

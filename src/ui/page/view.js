@@ -271,6 +271,7 @@ class View {
     gl.uniform3fv(u("u_light"), V3.unit([0.4, -0.5, 0.8]));
     gl.uniform1f(u("u_wl"), this.waterlineMm);
     this.drawArrays(vp, model, [0.85, 0.66, 0.42, 1], 1, this.posBuf, this.nrmBuf, this.count);
+    if (this.noWater) return;
     // The water plane, translucent, larger than the model's footprint.
     const r = this.radius * 1.6, c = this.target, z = this.waterlineMm;
     const quad = new Float32Array([
@@ -366,15 +367,20 @@ class View {
   }
 
   // Pixels that are not the background: how tests see the model was drawn.
+  // Pixels the model itself paints (the water plane left out, so a model that fails to draw
+  // counts none), for the browser test.
   paintedPixels() {
     const gl = this.gl, w = this.canvas.width, h = this.canvas.height;
+    this.noWater = true;
     this.draw();
+    this.noWater = false;
     const px = new Uint8Array(w * h * 4);
     gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
     let n = 0;
     for (let i = 0; i < px.length; i += 4) {
       if (Math.abs(px[i] - 245) + Math.abs(px[i + 1] - 247) + Math.abs(px[i + 2] - 250) > 12) n++;
     }
+    this.draw();
     return n;
   }
 }

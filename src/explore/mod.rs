@@ -126,7 +126,8 @@ pub struct WaterlineVerdict {
     /// Whether embedded bolts make it work where plywood alone does not (not tried where
     /// plywood alone works).
     pub bolts: bool,
-    /// Whether a cast pocket makes it work where plywood alone does not (likewise).
+    /// Whether a cast pocket makes it work where plywood alone and bolts do not (not tried where
+    /// either works).
     pub cast: bool,
     /// The best GM over the loadings that work (mm); `None` when none does.
     pub gm_mm: Option<f64>,
@@ -161,7 +162,7 @@ pub struct Reasons {
     pub cast: Option<String>,
     /// Short codes of the same (`too_heavy`, `too_light`, `cannot_center`, `unstable`,
     /// `no_room`, `refused` when the strategy refused the pose or the solver failed, and
-    /// `not_needed` for a loading not tried because plywood alone works), in the
+    /// `not_needed` for a loading not tried because a simpler one works), in the
     /// order plywood, bolts, cast; empty where a loading works.
     pub codes: [String; 3],
 }
@@ -262,7 +263,10 @@ impl Explorer {
         // request too heavy for plywood is too heavy for every loading; and where plywood alone
         // works no loading is needed. Only the rest pays for the bolt and casting plans.
         let (bolts, cast) = match &plywood {
-            Outcome::Works(_) => (Outcome::NotTried, Outcome::NotTried),
+            Outcome::Works(_) => (
+                Outcome::NotTried("plywood alone works here"),
+                Outcome::NotTried("plywood alone works here"),
+            ),
             Outcome::Fails(w @ Infeasible::TooHeavy { .. }) => {
                 (Outcome::Fails(w.clone()), Outcome::Fails(w.clone()))
             }
@@ -271,11 +275,18 @@ impl Explorer {
                     grid: self.bolt_grid.as_ref().unwrap_or(&self.prep.grid),
                     ..self.prep.context(target)
                 };
-                let (b, c) = rayon::join(
-                    || plan_kind(&bolt_ctx, LoadKind::Bolts, &self.catalog, &self.opts),
-                    || plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts),
-                );
-                (Outcome::of(b), Outcome::of(c))
+                // Casting only where bolts fail too, as `--load auto` tries them.
+                let b = Outcome::of(plan_kind(
+                    &bolt_ctx,
+                    LoadKind::Bolts,
+                    &self.catalog,
+                    &self.opts,
+                ));
+                let c = match b {
+                    Outcome::Works(_) => Outcome::NotTried("bolts work here"),
+                    _ => Outcome::of(plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts)),
+                };
+                (b, c)
             }
         };
         let outcome = [
@@ -341,8 +352,8 @@ enum Outcome {
     /// The strategy refused the pose (no pour channel fits, layers not stacked upward) or the
     /// solver failed: the message, kept as this waterline's reason rather than ending the sweep.
     Refused(String),
-    /// Not tried: plywood alone works.
-    NotTried,
+    /// Not tried: a simpler loading works (which one, for the reason text).
+    NotTried(&'static str),
 }
 
 impl Outcome {
@@ -386,9 +397,9 @@ fn verdict(
     };
     let why = |(kind, r): &(LoadKind, Outcome)| match r {
         Outcome::Works(_) => None,
-        Outcome::NotTried => Some((
+        Outcome::NotTried(why) => Some((
             *kind,
-            "not needed: plywood alone works here".to_string(),
+            format!("not needed: {why}"),
             "not_needed".to_string(),
         )),
         Outcome::Refused(msg) => Some((*kind, msg.clone(), "refused".to_string())),

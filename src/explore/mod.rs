@@ -3,8 +3,8 @@
 //! meet the request, the best GM and why nothing works; with `--orientations` it ranks up-directions.
 //!
 //! The pose is prepared once ([`Prepared`]: mesh, slices, regions, pixels) and every waterline only
-//! re-runs the hydrostatics of the sliced object and the LPs, at coarse pixels (default 8 mm: the
-//! GM stays within a few hundredths of a millimetre of the 2 mm design, at a tenth of the time).
+//! re-runs the hydrostatics of the sliced object and the LPs, at coarse pixels (default 8 mm: on
+//! Spot at 3,700 cm3 and 40 % the GM is 18.1342 mm against the 2 mm design's 18.1353 mm).
 
 pub mod chart;
 pub mod orient;

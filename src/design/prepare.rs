@@ -65,6 +65,19 @@ impl DesignOptions {
     }
 }
 
+/// The sheet material of `opts` and its layer thickness (mm), with the thickness and wall checks.
+fn sheet_and_thickness(opts: &DesignOptions) -> Result<(SheetMaterial, f64)> {
+    let sheet = Catalog::new(None).sheet(&opts.material)?;
+    let t = opts.thickness_mm.unwrap_or(sheet.thickness_mm);
+    if !(t > 0.0 && t.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--thickness {t} must be a positive thickness in mm"
+        )));
+    }
+    crate::design::regions::validate_thicknesses(opts.wall_mm, opts.overlap_mm)?;
+    Ok((sheet, t))
+}
+
 /// One pose of one mesh, sliced and divided into fill pixels, ready for any waterline.
 pub struct Prepared {
     /// Mesh file, for messages.
@@ -98,16 +111,22 @@ pub struct Prepared {
 impl Prepared {
     /// Load, pose, slice and pixelate `path` as `opts` asks (its waterline and load are not used).
     pub fn new(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Result<Prepared> {
-        let sheet = Catalog::new(None).sheet(&opts.material)?;
-        let t = opts.thickness_mm.unwrap_or(sheet.thickness_mm);
-        if !(t > 0.0 && t.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "--thickness {t} must be a positive thickness in mm"
-            )));
-        }
-        crate::design::regions::validate_thicknesses(opts.wall_mm, opts.overlap_mm)?;
+        // The settings are checked before the (possibly long) read of the mesh.
+        sheet_and_thickness(opts)?;
+        let loaded = mesh::load(path, &opts.model.load)?;
+        Prepared::from_mesh(path, loaded, opts, timings)
+    }
+
+    /// [`Prepared::new`] for a mesh already read from `path` (several poses of one file read it
+    /// once).
+    pub fn from_mesh(
+        path: &Path,
+        loaded: LoadedMesh,
+        opts: &DesignOptions,
+        timings: &mut Timings,
+    ) -> Result<Prepared> {
+        let (sheet, t) = sheet_and_thickness(opts)?;
         let m = &opts.model;
-        let loaded = mesh::load(path, &m.load)?;
         let posed = pose::pose_file(&loaded.mesh, &m.pose, path)?;
         timings.lap("load + pose");
         let slices = slice::slice(

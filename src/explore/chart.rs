@@ -108,13 +108,7 @@ pub fn explore_png(r: &ExploreReport) -> Result<Vec<u8>> {
     };
     for (i, w) in r.waterlines.iter().enumerate() {
         let (x, c) = (px(w.waterline_pct), colour(w.load));
-        let needed = match w.load {
-            Some(LoadKind::Bolts) => w.gm_bolts_mm,
-            Some(LoadKind::Cast) => w.gm_cast_mm,
-            Some(_) => w.gm_plywood_mm,
-            None => None,
-        };
-        match needed {
+        match w.needed_gm_mm() {
             Some(gm) => dot(&mut pm, (x, py(gm)), 5.0, c),
             None => {
                 let y = py(0.0);

@@ -20,6 +20,7 @@ use crate::design::load::{DesignContext, LoadKind, Plan};
 use crate::design::pixels::FillGrid;
 use crate::design::prepare::Prepared;
 use crate::design::{DesignOptions, plan_kind};
+use crate::mesh::LoadedMesh;
 use crate::physics::lp::Infeasible;
 use crate::physics::report::{Process, explain};
 use crate::profiles::Catalog;
@@ -167,6 +168,18 @@ pub struct Reasons {
     pub codes: [String; 3],
 }
 
+impl WaterlineVerdict {
+    /// The GM of the loading this waterline needs (`load`), mm; `None` when nothing works.
+    pub fn needed_gm_mm(&self) -> Option<f64> {
+        match self.load {
+            Some(LoadKind::Bolts) => self.gm_bolts_mm,
+            Some(LoadKind::Cast) => self.gm_cast_mm,
+            Some(_) => self.gm_plywood_mm,
+            None => None,
+        }
+    }
+}
+
 /// Contiguous waterline intervals where a loading works, `[from_pct, to_pct]` (the sweep's
 /// waterlines at both ends).
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
@@ -214,11 +227,26 @@ impl Explorer {
     /// Load, pose, slice and pixelate the mesh at `opts.design.pixel_mm`; checks the bolt and
     /// casting profiles exist.
     pub fn new(path: &Path, opts: &ExploreOptions) -> Result<Explorer> {
+        Explorer::build(path, opts, None)
+    }
+
+    /// [`Explorer::new`] for a mesh already read from `path` (the ranking poses one file many
+    /// ways).
+    pub fn from_mesh(path: &Path, loaded: LoadedMesh, opts: &ExploreOptions) -> Result<Explorer> {
+        Explorer::build(path, opts, Some(loaded))
+    }
+
+    /// Prepare the pose, reading the mesh unless `loaded` holds it.
+    fn build(path: &Path, opts: &ExploreOptions, loaded: Option<LoadedMesh>) -> Result<Explorer> {
         let start = Instant::now();
         let catalog = Catalog::new(None);
         catalog.bolt(&opts.design.bolt)?;
         catalog.cast(&opts.design.cast)?;
-        let prep = Prepared::new(path, &opts.design, &mut Timings::start())?;
+        let mut t = Timings::start();
+        let prep = match loaded {
+            Some(l) => Prepared::from_mesh(path, l, &opts.design, &mut t)?,
+            None => Prepared::new(path, &opts.design, &mut t)?,
+        };
         let bolt_grid = if opts.design.pixel_mm > BOLT_PIXEL_MM {
             Some(FillGrid::new(
                 &prep.slices,
@@ -381,20 +409,14 @@ fn verdict(
     target_mass_g: f64,
     outcome: &[(LoadKind, Outcome)],
 ) -> WaterlineVerdict {
-    let gm = |k: LoadKind| {
-        outcome
-            .iter()
-            .find(|(kind, _)| *kind == k)
-            .and_then(|(_, r)| r.plan())
-            .map(|p| p.solution.gm_mm)
-    };
-    let (gp, gb, gc) = (gm(LoadKind::None), gm(LoadKind::Bolts), gm(LoadKind::Cast));
     let plan_of = |k: LoadKind| {
         outcome
             .iter()
             .find(|(kind, _)| *kind == k)
             .and_then(|(_, r)| r.plan())
     };
+    let gm = |k: LoadKind| plan_of(k).map(|p| p.solution.gm_mm);
+    let (gp, gb, gc) = (gm(LoadKind::None), gm(LoadKind::Bolts), gm(LoadKind::Cast));
     let why = |(kind, r): &(LoadKind, Outcome)| match r {
         Outcome::Works(_) => None,
         Outcome::NotTried(why) => Some((
@@ -570,11 +592,8 @@ impl ExploreReport {
 
 /// Sweep `pcts` for the pose in `opts`.
 pub fn explore(path: &Path, opts: &ExploreOptions, pcts: &[f64]) -> Result<ExploreReport> {
-    let start = Instant::now();
-    let ex = Explorer::new(path, opts)?;
-    let mut r = ex.sweep(pcts, &|| false)?;
-    r.wall_ms = start.elapsed().as_secs_f64() * 1e3;
-    Ok(r)
+    // The report's wall time counts the preparation too.
+    Explorer::new(path, opts)?.sweep(pcts, &|| false)
 }
 
 #[cfg(test)]

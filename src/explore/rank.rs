@@ -76,7 +76,7 @@ pub fn rank_orientations(
                 verdict: None,
                 error: None,
             };
-            let ex = match Explorer::new(path, &o) {
+            let ex = match Explorer::from_mesh(path, loaded.clone(), &o) {
                 Ok(ex) => ex,
                 Err(e) => {
                     row.error = Some(e.to_string());
@@ -120,12 +120,13 @@ fn rank_key(r: &RankedOrientation) -> (u8, f64) {
     let Some(v) = &r.verdict else {
         return (4, f64::NEG_INFINITY);
     };
-    match v.load {
-        Some(LoadKind::Bolts) => (1, v.gm_bolts_mm.unwrap_or(f64::NEG_INFINITY)),
-        Some(LoadKind::Cast) => (2, v.gm_cast_mm.unwrap_or(f64::NEG_INFINITY)),
-        Some(_) => (0, v.gm_plywood_mm.unwrap_or(f64::NEG_INFINITY)),
-        None => (3, f64::NEG_INFINITY),
-    }
+    let order = match v.load {
+        Some(LoadKind::Bolts) => 1,
+        Some(LoadKind::Cast) => 2,
+        Some(_) => 0,
+        None => 3,
+    };
+    (order, v.needed_gm_mm().unwrap_or(f64::NEG_INFINITY))
 }
 
 impl OrientationReport {
@@ -162,12 +163,7 @@ impl OrientationReport {
                     } else {
                         w.join(", ")
                     };
-                    let gm = match v.load {
-                        Some(LoadKind::Bolts) => v.gm_bolts_mm,
-                        Some(LoadKind::Cast) => v.gm_cast_mm,
-                        Some(_) => v.gm_plywood_mm,
-                        None => None,
-                    };
+                    let gm = v.needed_gm_mm();
                     (works, gm.map_or("-".into(), |g| format!("{g:.2}")))
                 }
                 (None, e) => (format!("error: {}", e.as_deref().unwrap_or("")), "-".into()),

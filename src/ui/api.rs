@@ -193,11 +193,11 @@ fn explorer_for(
     if state.superseded(kind, n) {
         return Ok(None);
     }
-    check_preview_size(state, &cur.path, &key)?;
+    let loaded = check_preview_size(state, &cur.path, &key)?;
     // Built without holding the cache, so a slow pose never blocks the previews of the next one;
     // it is kept only if no newer request came while it was built.
     let opts = explore_options(state, &key, &cur.path);
-    let explorer = Arc::new(Explorer::new(&cur.path, &opts)?);
+    let explorer = Arc::new(Explorer::from_mesh(&cur.path, loaded, &opts)?);
     if state.superseded(kind, n) {
         return Ok(None);
     }
@@ -214,8 +214,13 @@ fn explorer_for(
 /// take minutes and gigabytes.
 pub const MAX_PREVIEW_CELLS: f64 = 600_000.0;
 
-/// Refuse (422) a pose whose model is too big for a live preview, with the way out.
-fn check_preview_size(state: &State, path: &Path, key: &ExplorerKey) -> Result<(), ApiError> {
+/// Refuse (422) a pose whose model is too big for a live preview, with the way out; otherwise
+/// the mesh as read, for the explorer to prepare.
+fn check_preview_size(
+    state: &State,
+    path: &Path,
+    key: &ExplorerKey,
+) -> Result<crate::mesh::LoadedMesh, ApiError> {
     let loaded = crate::mesh::load(path, &state.opts.load)?;
     let posed = crate::mesh::pose::pose_file(&loaded.mesh, &key.pose, path)?;
     let volume_mm3 = posed.mesh().volume_and_centroid().0;
@@ -235,7 +240,7 @@ fn check_preview_size(state: &State, path: &Path, key: &ExplorerKey) -> Result<(
             ),
         ));
     }
-    Ok(())
+    Ok(loaded)
 }
 
 /// Run `work` for request `n` of `kind` once no other request of that kind computes, unless a

@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use crate::Result;
 use crate::design::DesignFile;
 use crate::layout::job::Job;
-use crate::layout::nest::{NestOptions, NestOrder, NestPart, NestReport, RotationMode};
+use crate::layout::nest::{NestCache, NestOptions, NestOrder, NestPart, NestReport, RotationMode};
 use crate::layout::parts::{PartsOptions, Piece};
 use crate::profiles::SheetSize;
 
@@ -75,7 +75,12 @@ type Scored = ((usize, f64), Vec<Piece>);
 /// a short and a long free strip end is packed once greedily, in parallel, and the best is kept. A
 /// pass stops as soon as it needs more sheets than a finished one: it could not win, so the choice
 /// does not depend on timing or the thread count (a fixed list, compared in its fixed order).
-fn best_strip(design: &DesignFile, popts: &PartsOptions, no: &NestOptions) -> Option<Vec<Piece>> {
+fn best_strip(
+    design: &DesignFile,
+    popts: &PartsOptions,
+    no: &NestOptions,
+    cache: &NestCache,
+) -> Option<Vec<Piece>> {
     if popts.strip_side.is_some() || popts.strip_free_mm.is_some() {
         return None;
     }
@@ -93,7 +98,7 @@ fn best_strip(design: &DesignFile, popts: &PartsOptions, no: &NestOptions) -> Op
             };
             // A side where some piece cannot be built or fit is simply not a candidate.
             let p = parts::build(design, &trial).ok()?;
-            let l = nest::nest_capped(&nest_parts_of(&p.pieces), no, &cap).ok()??;
+            let l = nest::nest_capped(&nest_parts_of(&p.pieces), no, cache, &cap).ok()??;
             let sq: f64 = l.report.utilisation.iter().map(|u| u * u).sum();
             Some(((l.report.sheets_used, -sq), p.pieces))
         })
@@ -142,13 +147,15 @@ pub fn lay_out(
     no.seed = opts.seed;
     no.time_budget = opts.time_budget;
     stage("nesting");
-    let pieces = match best_strip(design, &popts, &no) {
+    // The chosen variant's engine shapes are reused by the final packing.
+    let cache = NestCache::default();
+    let pieces = match best_strip(design, &popts, &no, &cache) {
         Some(p) => p,
         // Without a search, or when no try worked, the strip of `popts` itself (its errors name
         // the piece that does not fit).
         None => parts::build(design, &popts)?.pieces,
     };
-    let layouts = nest::nest_reporting(&nest_parts_of(&pieces), &no, sheets)?;
+    let layouts = nest::nest_reporting(&nest_parts_of(&pieces), &no, &cache, sheets)?;
     stage("job");
     let job_parts: Vec<_> = pieces.iter().map(|p| p.to_job_part()).collect();
     let job = Job {

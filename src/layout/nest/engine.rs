@@ -15,6 +15,7 @@ use jagua_rs::io::ext_repr::{
 };
 use jagua_rs::io::import::Importer;
 
+use crate::layout::nest::cache::{self, NestCache};
 use crate::layout::nest::{
     Bin, ENGINE_SIMPLIFY_MM, NestOptions, NestPart, Nester, Prepared, SheetState, engine_gap_mm,
     engine_ring, slack_mm,
@@ -24,13 +25,17 @@ use crate::{Error, Result};
 
 impl<'a> Nester<'a> {
     /// Checks the options and prepares every part for the engine.
-    pub(super) fn new(parts: &'a [NestPart], opts: &'a NestOptions) -> Result<Self> {
+    pub(super) fn new(
+        parts: &'a [NestPart],
+        opts: &'a NestOptions,
+        cache: &'a NestCache,
+    ) -> Result<Self> {
         let usable = check_sheet(opts)?;
         let angles = opts.rotation.angles_deg()?;
         let importer = importer(opts.spacing_mm)?;
         let mut prepared = Vec::with_capacity(parts.len());
         for (idx, part) in parts.iter().enumerate() {
-            prepared.push(prepare(idx, part, &angles, &importer, usable, opts)?);
+            prepared.push(prepare(idx, part, &angles, &importer, usable, opts, cache)?);
         }
         let group_rank = group_ranks(parts);
         let min_part_area_mm2 = prepared
@@ -40,12 +45,22 @@ impl<'a> Nester<'a> {
         Ok(Nester {
             parts,
             opts,
+            cache,
             prepared,
             importer,
             usable,
             group_rank,
             min_part_area_mm2,
         })
+    }
+
+    /// A copy with shape buffers of its own, for a greedy pass on another thread.
+    pub(super) fn fork(&self) -> Nester<'a> {
+        Nester {
+            prepared: self.prepared.clone(),
+            group_rank: self.group_rank.clone(),
+            ..*self
+        }
     }
 
     /// An empty sheet: one bin, the usable rectangle.
@@ -75,6 +90,7 @@ impl<'a> Nester<'a> {
         Ok(SheetState {
             bins: vec![Bin {
                 layout: Layout::new(container),
+                origin_mm: [0.0, 0.0],
                 free_box: u,
                 free_area_mm2: self.usable_area(),
                 host: None,
@@ -86,8 +102,16 @@ impl<'a> Nester<'a> {
         })
     }
 
-    /// The engine pose for rotation `rot` (deg) and our translation `t` (mm).
-    pub(super) fn engine_pose(&self, part: usize, rot: f64, t: [f64; 2]) -> DTransformation {
+    /// The engine pose in `bin`'s frame for rotation `rot` (deg) and our translation `t` (mm,
+    /// sheet frame).
+    pub(super) fn engine_pose(
+        &self,
+        bin: &Bin,
+        part: usize,
+        rot: f64,
+        t: [f64; 2],
+    ) -> DTransformation {
+        let t = [t[0] - bin.origin_mm[0], t[1] - bin.origin_mm[1]];
         // Engine shape = part - centre, so R(p - c) + (t + R c) = R p + t.
         let c = crate::util::geom2d::rotate_translate(self.prepared[part].centre, rot, t);
         DTransformation::new(rot.to_radians() as f32, (c[0] as f32, c[1] as f32))
@@ -95,7 +119,7 @@ impl<'a> Nester<'a> {
 
     /// Whether `part` at rotation `rot` and translation `t` collides with nothing in `bin`.
     pub(super) fn feasible(&self, bin: &Bin, part: usize, rot: f64, t: [f64; 2]) -> bool {
-        let dt = self.engine_pose(part, rot, t);
+        let dt = self.engine_pose(bin, part, rot, t);
         let prep = &self.prepared[part];
         let tf = dt.compose();
         let cde = bin.layout.cde();
@@ -139,9 +163,10 @@ fn importer(spacing: f64) -> Result<Importer> {
                 ff_pole_area_ratio: 0.5,
             },
         },
-        // Simplification is conservative (items only grow, containers only shrink) and cuts
-        // the vertex count of the engine's round-joined offsets.
-        Some(0.001),
+        // No simplification by the engine: its greedy vertex removal costs more than all the
+        // placement queries of a pass, and the rings it gets are already simplified
+        // (`engine_ring`); queries on the unsimplified offsets measured no slower.
+        None,
         None,
     )
     .with_min_item_separation(sep as f32)
@@ -157,6 +182,7 @@ fn prepare(
     importer: &Importer,
     usable: [f64; 4],
     opts: &NestOptions,
+    cache: &NestCache,
 ) -> Result<Prepared> {
     let (uw, uh) = (usable[2] - usable[0], usable[3] - usable[1]);
     let outer = &part.polygon.outer;
@@ -188,9 +214,15 @@ fn prepare(
             opts.sheet.margin_mm
         )));
     }
-    let item = import_item(idx, &engine_ring(outer), angles, importer)
-        // A simplification the engine rejects (a narrow neck folded over): the outline as cut.
-        .or_else(|_| import_item(idx, outer, angles, importer))
+    let mut head = vec![idx as f64, opts.spacing_mm];
+    head.extend_from_slice(angles);
+    let item = cache
+        .item(cache::key(&head, outer), || {
+            import_item(idx, &engine_ring(outer), angles, importer)
+                // A simplification the engine rejects (a narrow neck folded over): the outline
+                // as cut.
+                .or_else(|_| import_item(idx, outer, angles, importer))
+        })
         .map_err(|e| Error::Invalid(format!("part {}: outline rejected: {e}", part.id)))?;
     let (cx, cy) = item.shape_orig().pre_transform.translation();
     let buffer = RefCell::new(item.shape_cd().as_ref().clone());

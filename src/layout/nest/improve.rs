@@ -9,6 +9,29 @@ use rand_pcg::Pcg64;
 use crate::Result;
 use crate::layout::nest::{NestOrder, Nester, Outcome, SheetState};
 
+/// Reorderings packed at once by the improvement loop.
+const BATCH: usize = 2;
+
+/// Greedy passes of `orders` (at most [`BATCH`]), on the forks side by side.
+fn pack_batch(
+    forks: &mut [Nester<'_>; BATCH],
+    orders: &[Vec<usize>],
+    n_interleave: usize,
+) -> Result<Vec<Vec<SheetState>>> {
+    let [a, b] = forks;
+    match orders {
+        [one] => Ok(vec![a.greedy(one, n_interleave)?]),
+        [o1, o2] => {
+            let (r1, r2) = rayon::join(
+                move || a.greedy(o1, n_interleave),
+                move || b.greedy(o2, n_interleave),
+            );
+            Ok(vec![r1?, r2?])
+        }
+        _ => Ok(Vec::new()),
+    }
+}
+
 impl Nester<'_> {
     /// Part indices by decreasing footprint, ties by index.
     pub(super) fn largest_first(&self) -> Vec<usize> {
@@ -65,6 +88,7 @@ impl Nester<'_> {
         let mut stale = 0;
         let n = self.parts.len();
         let bound = self.lower_bound();
+        let mut forks = [self.fork(), self.fork()];
         // Stops by counts (the lower bound reached, or `improve_patience` tries in a row without a
         // better score) so that the result does not depend on the machine's speed.
         while iterations < self.opts.improve_iterations
@@ -76,18 +100,25 @@ impl Nester<'_> {
                 budget_exhausted = true;
                 break;
             }
-            iterations += 1;
-            let order = self.perturb(&best_order, &best, iterations == 1, &mut rng);
-            let cand = self.greedy(&order, n_interleave)?;
-            let s = self.score(&cand);
-            if s < best_score {
-                best_score = s;
-                best = cand;
-                best_order = order;
-                stale = 0;
-                on_sheets(best.len());
-            } else {
-                stale += 1;
+            // A batch of reorderings of the same best, packed side by side: a fixed batch size,
+            // whatever the core count, keeps the search the same on every machine.
+            let k = BATCH.min(self.opts.improve_iterations - iterations);
+            let orders: Vec<Vec<usize>> = (0..k)
+                .map(|j| self.perturb(&best_order, &best, iterations + j == 0, &mut rng))
+                .collect();
+            iterations += k;
+            let cands = pack_batch(&mut forks, &orders, n_interleave)?;
+            for (order, cand) in orders.into_iter().zip(cands) {
+                let s = self.score(&cand);
+                if s < best_score {
+                    best_score = s;
+                    best = cand;
+                    best_order = order;
+                    stale = 0;
+                    on_sheets(best.len());
+                } else {
+                    stale += 1;
+                }
             }
         }
         Ok(Outcome {

@@ -24,6 +24,7 @@
 //! Here: the public types and entry points, and the search state. `engine`: the jagua-rs set-up and
 //! pose queries; `place`: the bottom-left fill; `holes`: part-in-part; `improve`: the reorder loop.
 
+mod cache;
 mod engine;
 mod holes;
 mod improve;
@@ -41,6 +42,7 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::layout::job::{JobPart, Polyline, Sheet};
+pub use crate::layout::nest::cache::NestCache;
 use crate::profiles::SheetSize;
 use crate::util::geom2d::{Polygon, Ring, transform_ring};
 use crate::{Error, Result};
@@ -314,18 +316,20 @@ pub struct SheetLayouts {
 /// (degenerate or self-intersecting outline), and a part that fits no empty sheet, naming its id and
 /// its size against the usable sheet.
 pub fn nest(parts: &[NestPart], opts: &NestOptions) -> Result<SheetLayouts> {
-    nest_reporting(parts, opts, &|_| {})
+    nest_reporting(parts, opts, &NestCache::default(), &|_| {})
 }
 
-/// [`nest`], telling `on_sheets` the sheet count of the best layout so far: once the first
-/// layout is done, then at every improvement (never more sheets than the call before).
+/// [`nest`], with the engine shapes taken from and kept in `cache`, telling `on_sheets` the
+/// sheet count of the best layout so far: once the first layout is done, then at every
+/// improvement (never more sheets than the call before).
 pub fn nest_reporting(
     parts: &[NestPart],
     opts: &NestOptions,
+    cache: &NestCache,
     on_sheets: &dyn Fn(usize),
 ) -> Result<SheetLayouts> {
     let start = Instant::now();
-    let nester = Nester::new(parts, opts)?;
+    let nester = Nester::new(parts, opts, cache)?;
     let base_order = nester.largest_first();
     let (first, n_interleave) = nester.first_layout(&base_order)?;
     on_sheets(first.len());
@@ -341,10 +345,11 @@ pub fn nest_reporting(
 pub fn nest_capped(
     parts: &[NestPart],
     opts: &NestOptions,
+    cache: &NestCache,
     cap: &AtomicUsize,
 ) -> Result<Option<SheetLayouts>> {
     let start = Instant::now();
-    let nester = Nester::new(parts, opts)?;
+    let nester = Nester::new(parts, opts, cache)?;
     let order = nester.largest_first();
     let Some(sheets) = nester.greedy_capped(&order, 0, Some(cap))? else {
         return Ok(None);
@@ -359,6 +364,7 @@ pub fn nest_capped(
 }
 
 /// A part with its engine item and precomputed rotations.
+#[derive(Clone)]
 struct Prepared {
     item: Arc<Item>,
     /// The engine's centring offset (its centroid), mm.
@@ -378,7 +384,11 @@ struct Prepared {
 
 /// A region parts can be placed in: a sheet's usable area or a placed part's hole.
 struct Bin {
+    /// The engine's layout, in the bin's own frame: the sheet frame shifted by `origin_mm`.
     layout: Layout,
+    /// Where the engine frame's origin lies in the sheet frame (mm): a hole's container is
+    /// prepared once around its host's origin and reused wherever the host goes.
+    origin_mm: [f64; 2],
     /// Bounding box of the region (mm, sheet frame).
     free_box: [f64; 4],
     /// Region area left (mm2), a quick bound to skip bins that cannot hold a part.
@@ -404,6 +414,8 @@ struct SheetState {
 struct Nester<'a> {
     parts: &'a [NestPart],
     opts: &'a NestOptions,
+    /// Engine shapes shared with other runs (items, hole containers).
+    cache: &'a NestCache,
     prepared: Vec<Prepared>,
     importer: Importer,
     usable: [f64; 4],
@@ -597,15 +609,20 @@ mod tests {
         o.improve_iterations = 30;
         o.seed = seed;
         let seen = RefCell::new(Vec::new());
-        let l = nest_reporting(&parts, &o, &|n| seen.borrow_mut().push(n)).unwrap();
+        let cache = NestCache::default();
+        let l = nest_reporting(&parts, &o, &cache, &|n| seen.borrow_mut().push(n)).unwrap();
         let seen = seen.into_inner();
         assert!(!seen.is_empty());
         assert!(seen.windows(2).all(|w| w[1] <= w[0]), "{seen:?}");
         assert_eq!(*seen.last().unwrap(), l.report.sheets_used, "{seen:?}");
-        // The same search without the hook gives the same layout.
+        // The same search without the hook, and without the shapes cached by the first run,
+        // gives the same layout.
         let plain = nest(&parts, &o).unwrap();
-        assert_eq!(plain.report.sheets_used, l.report.sheets_used);
+        assert_eq!(plain.sheets, l.sheets);
         assert_eq!(plain.report.iterations, l.report.iterations);
+        // And with them, too.
+        let again = nest_reporting(&parts, &o, &cache, &|_| {}).unwrap();
+        assert_eq!(again.sheets, l.sheets);
     }
 
     #[test]

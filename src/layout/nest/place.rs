@@ -110,7 +110,7 @@ impl Nester<'_> {
             }
             if let Some((rot, t)) = self.find_position(&sheet.bins[b], part) {
                 let bin = &mut sheet.bins[b];
-                let dt = self.engine_pose(part, rot, t);
+                let dt = self.engine_pose(bin, part, rot, t);
                 bin.layout.place_item(&prep.item, dt);
                 bin.free_area_mm2 -= prep.footprint_mm2;
                 let pl = Placement {

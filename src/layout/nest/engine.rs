@@ -95,7 +95,9 @@ impl<'a> Nester<'a> {
                 free_area_mm2: self.usable_area(),
                 host: None,
                 depth: 0,
-                step_mm: (min_side / 60.0).clamp(1.0, 5.0),
+                // About 10 mm on common sheets: the slide after the scan finds the exact spot,
+                // and a 5 mm grid packed no sheet fewer on any benchmark case in twice the time.
+                step_mm: (min_side / 40.0).clamp(1.0, 10.0),
                 inscribed_mm: f64::INFINITY,
             }],
             placements: Vec::new(),

@@ -20,22 +20,37 @@ fn spot_scale() -> String {
 
 /// `design` of Spot on its side at `scale`, waterline `pct` %, loading `load`, into `out`.
 fn design_spot(scale: &str, pct: f64, load: &str, out: &std::path::Path) -> std::process::Output {
-    run(&[
+    design_spot_with(scale, pct, load, out, &[])
+}
+
+/// [`design_spot`] with `extra` flags.
+fn design_spot_with(
+    scale: &str,
+    pct: f64,
+    load: &str,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let spot = data("spot.stl");
+    let waterline = format!("{pct}%");
+    let mut args = vec![
         "design",
-        data("spot.stl").to_str().unwrap(),
+        spot.to_str().unwrap(),
         "--up",
         "1,0,0",
         "--scale",
         scale,
         "--waterline",
-        &format!("{pct}%"),
+        &waterline,
         "--load",
         load,
         "--out",
         out.to_str().unwrap(),
         "--no-verify",
         "--json",
-    ])
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
 }
 
 #[test]
@@ -146,6 +161,38 @@ fn spot_intervals_are_confirmed_by_full_designs_at_their_ends() {
         assert!(!o.status.success(), "plywood alone at {pct} %");
         assert!(err(&o).contains("no design"), "{}", err(&o));
     }
+    // Where the sweep says bolts are too light (a bound it computes once per pose), design with
+    // bolts at the sweep's bolt pixel says so too, with the same heaviest mass.
+    let w = r["waterlines"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|w| w["reasons"]["codes"][1] == "too_light")
+        .expect("Spot on its side is too light for bolts high up");
+    let said = w["reasons"]["bolts"].as_str().unwrap();
+    let at_most = said
+        .split("at most ")
+        .nth(1)
+        .unwrap()
+        .split(" g")
+        .next()
+        .unwrap();
+    let pct = w["waterline_pct"].as_f64().unwrap();
+    let bolt_px = r["bolt_pixel_mm"].to_string();
+    let o = design_spot_with(
+        &scale,
+        pct,
+        "bolts",
+        &dir.path().join("bolts-too-light"),
+        &["--pixel", &bolt_px],
+    );
+    assert!(!o.status.success(), "bolts at {pct} %");
+    assert!(
+        err(&o).contains("too light even with bolts")
+            && err(&o).contains(&format!("at most {at_most} g")),
+        "explore: {said}\ndesign: {}",
+        err(&o)
+    );
 }
 
 #[test]

@@ -11,11 +11,13 @@ pub mod orient;
 pub mod rank;
 
 use std::path::Path;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::design::bolts::{self, BoltCandidates};
 use crate::design::load::{DesignContext, LoadKind, Plan};
 use crate::design::pixels::FillGrid;
 use crate::design::prepare::Prepared;
@@ -218,6 +220,11 @@ pub struct Explorer {
     prep: Prepared,
     /// Pixels for the bolt strategy, when finer than the sweep's.
     bolt_grid: Option<FillGrid>,
+    /// Where bolts can go, built at the first waterline that needs bolts (the same for all).
+    bolt_candidates: OnceLock<std::result::Result<BoltCandidates, Infeasible>>,
+    /// The heaviest bolts can make it (g), computed once at mid-height so that it is the same
+    /// whichever waterline asks first; `None` when the bound LP failed.
+    bolt_heaviest_g: OnceLock<Option<f64>>,
     opts: DesignOptions,
     catalog: Catalog,
     prepare_ms: f64,
@@ -260,6 +267,8 @@ impl Explorer {
         Ok(Explorer {
             prep,
             bolt_grid,
+            bolt_candidates: OnceLock::new(),
+            bolt_heaviest_g: OnceLock::new(),
             opts: opts.design.clone(),
             catalog,
             prepare_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -304,12 +313,7 @@ impl Explorer {
                     ..self.prep.context(target)
                 };
                 // Casting only where bolts fail too, as `--load auto` tries them.
-                let b = Outcome::of(plan_kind(
-                    &bolt_ctx,
-                    LoadKind::Bolts,
-                    &self.catalog,
-                    &self.opts,
-                ));
+                let b = Outcome::of(self.bolt_plan(&bolt_ctx));
                 let c = match b {
                     Outcome::Works(_) => Outcome::NotTried("bolts work here"),
                     _ => Outcome::of(plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts)),
@@ -330,6 +334,40 @@ impl Explorer {
             target.mass_g,
             &outcome,
         ))
+    }
+
+    /// `plan_kind(ctx, Bolts)`, from the candidates built once for this pose.
+    fn bolt_plan(&self, ctx: &DesignContext) -> Result<std::result::Result<Plan, Infeasible>> {
+        let bolt = self.catalog.bolt(&self.opts.bolt)?;
+        let c = match self
+            .bolt_candidates
+            .get_or_init(|| bolts::candidates(ctx, &bolt))
+        {
+            Ok(c) => c,
+            Err(why) => return Ok(Err(why.clone())),
+        };
+        let heaviest = *self.bolt_heaviest_g.get_or_init(|| {
+            let (_, mid) = self.prep.target_at(0.5 * self.posed_height_mm()).ok()?;
+            bolts::heaviest_g(
+                &DesignContext {
+                    target: mid,
+                    ..*ctx
+                },
+                c,
+            )
+            .ok()
+        });
+        // Too light for every choice of bolts: the verdict the LP would reach, without its two
+        // solves (a margin keeps borderline targets for the LP itself).
+        if let Some(h) = heaviest
+            && ctx.target.mass_g > h * (1.0 + 1e-6)
+        {
+            return Ok(Err(Infeasible::TooLight {
+                heaviest_g: h,
+                target_g: ctx.target.mass_g,
+            }));
+        }
+        bolts::plan_from(ctx, &bolt, c)
     }
 
     /// Every waterline of `pcts` (% of the height), in parallel; stops early with an error when

@@ -118,17 +118,37 @@ struct Candidate {
 
 /// Plan bolts of type `bolt` for `ctx`.
 pub fn plan(ctx: &DesignContext, bolt: &BoltType) -> Result<std::result::Result<Plan, Infeasible>> {
+    match candidates(ctx, bolt) {
+        Ok(c) => plan_from(ctx, bolt, &c),
+        Err(why) => Ok(Err(why)),
+    }
+}
+
+/// Where bolts of one type can go in one stack: the cell grid and every candidate with its net
+/// mass. It depends on the pixels and layers only, not on the target, so a waterline sweep
+/// builds it once per pose.
+#[derive(Debug, Clone)]
+pub struct BoltCandidates {
+    g: BoltGeometry,
+    candidates: Vec<Candidate>,
+}
+
+/// The [`BoltCandidates`] of `bolt` in `ctx`'s stack, or why no bolt fits it.
+pub fn candidates(
+    ctx: &DesignContext,
+    bolt: &BoltType,
+) -> std::result::Result<BoltCandidates, Infeasible> {
     let g = BoltGeometry::new(bolt, ctx.thickness_mm, ctx.grid.pixel_mm());
     let nl = ctx.slices.len();
     if g.k > nl {
-        return Ok(Err(Infeasible::NoRoom {
+        return Err(Infeasible::NoRoom {
             what: format!(
                 "a {} bolt: it is {:.1} mm long and spans {} layers, but the stack has {nl}",
                 bolt.name,
                 bolt.overall_length_mm(),
                 g.k
             ),
-        }));
+        });
     }
     let pixels = ctx.grid.pixels();
     let mut g = g;
@@ -187,7 +207,7 @@ pub fn plan(ctx: &DesignContext, bolt: &BoltType) -> Result<std::result::Result<
         }
     }
     if candidates.is_empty() {
-        return Ok(Err(Infeasible::NoRoom {
+        return Err(Infeasible::NoRoom {
             what: format!(
                 "a {} bolt: no {:.1} mm cell lies inside the cuttable region of {} consecutive \
                  layers (E_i is empty); use a shorter or thinner bolt, thinner walls or smaller \
@@ -196,13 +216,28 @@ pub fn plan(ctx: &DesignContext, bolt: &BoltType) -> Result<std::result::Result<
                 g.n as f64 * g.p,
                 g.k
             ),
-        }));
+        });
     }
-    let placed = match place::place(ctx, &g, &candidates)? {
+    Ok(BoltCandidates { g, candidates })
+}
+
+/// The heaviest the object can be with bolts at these candidates and the wood left solid (g;
+/// the LP bound behind "too light even with bolts"), the same for every target.
+pub fn heaviest_g(ctx: &DesignContext, c: &BoltCandidates) -> Result<f64> {
+    place::heaviest_g(ctx, &c.g, &c.candidates)
+}
+
+/// The bolt plan for `ctx`'s target from candidates built by [`candidates`] for the same stack.
+pub fn plan_from(
+    ctx: &DesignContext,
+    bolt: &BoltType,
+    c: &BoltCandidates,
+) -> Result<std::result::Result<Plan, Infeasible>> {
+    let placed = match place::place(ctx, &c.g, &c.candidates)? {
         Ok(p) => p,
         Err(why) => return Ok(Err(why)),
     };
-    finish(ctx, bolt, &g, &candidates, placed)
+    finish(ctx, bolt, &c.g, &c.candidates, placed)
 }
 
 /// The offset of the cell grid (in pixels, each axis in 0..n) that gives the most bolt

@@ -50,6 +50,41 @@ pub(super) fn place(
     choose(ctx, &stage1)
 }
 
+/// The heaviest the object can be with these candidates (g): every bolt the mounting grid holds
+/// and the wood left solid (the LP relaxation). It does not depend on the target.
+pub(super) fn heaviest_g(
+    ctx: &DesignContext,
+    g: &BoltGeometry,
+    cands: &[Candidate],
+) -> Result<f64> {
+    let wood = stage1_wood(ctx, g, cands);
+    let fixed_g = wood.fixed.mass_g;
+    let stage1 = Stage1 {
+        g,
+        cands,
+        wood,
+        scale: Scale::new(ctx),
+        rhs: [0.0; 3],
+    };
+    heaviest_of(ctx, fixed_g, &|i, m| stage1.problem(i, m))
+}
+
+/// [`heaviest_g`] from the problem builder of stage 1.
+fn heaviest_of(
+    ctx: &DesignContext,
+    fixed_g: f64,
+    build: &dyn Fn(bool, bool) -> (Problem, Vec<microlp::Variable>),
+) -> Result<f64> {
+    let (heaviest, _) = build(false, true);
+    let s = heaviest
+        .solve()
+        .map_err(|e| Error::Invalid(format!("bolt mass bound LP failed: {e}")))?
+        .into_solution()
+        .map_err(|_| Error::Invalid("bolt mass bound LP was interrupted".into()))?;
+    // The objective is the fill mass in units of the target, on top of the fixed shell.
+    Ok(fixed_g + s.objective() * ctx.target.mass_g)
+}
+
 /// Stage 1's wood: a variable per cell-layer a bolt may use, coarse cells for the rest.
 struct Stage1Wood {
     /// Variable index of each (layer, cell) a bolt may use: its k layers and the floor under it.
@@ -333,14 +368,7 @@ fn explain_infeasible(
             target_g: ctx.target.mass_g,
         });
     }
-    let (heaviest, _) = build(false, true);
-    let s = heaviest
-        .solve()
-        .map_err(|e| Error::Invalid(format!("bolt mass bound LP failed: {e}")))?
-        .into_solution()
-        .map_err(|_| Error::Invalid("bolt mass bound LP was interrupted".into()))?;
-    // The objective is the fill mass in units of the target, on top of the fixed shell.
-    let heaviest_g = fixed_g + s.objective() * ctx.target.mass_g;
+    let heaviest_g = heaviest_of(ctx, fixed_g, build)?;
     Ok(if heaviest_g < ctx.target.mass_g {
         Infeasible::TooLight {
             heaviest_g,

@@ -39,6 +39,9 @@ pub enum Error {
     /// names the line, GRBL's meaning and how to resume.
     #[error("{0}")]
     Stream(String),
+    /// The caller asked the work to stop (a design cancelled from the web page).
+    #[error("{0} cancelled")]
+    Cancelled(&'static str),
 }
 
 impl Error {

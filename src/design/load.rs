@@ -9,12 +9,12 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::Result;
 use crate::design::pixels::{FillGrid, LayerExtra};
 use crate::design::regions::Regions;
 use crate::design::slice::Slices;
 use crate::physics::lp::{self, FillProblem, FillSolution, FillVar, Infeasible, PointMass, Target};
 use crate::util::geom2d::MultiPolygon;
+use crate::{Error, Result};
 
 /// Which loading a design uses (`--load`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -171,6 +171,24 @@ pub struct DesignContext<'a> {
     pub wall_mm: f64,
     /// T_overlap (mm).
     pub overlap_mm: f64,
+    /// Polled between solves: `true` stops the design with [`Error::Cancelled`].
+    pub cancel: &'a (dyn Fn() -> bool + Sync),
+}
+
+/// The `cancel` of a design nobody can cancel.
+pub fn never() -> bool {
+    false
+}
+
+impl DesignContext<'_> {
+    /// `Err(Cancelled)` once the caller asked to stop.
+    pub fn check_cancel(&self) -> Result<()> {
+        if (self.cancel)() {
+            Err(Error::Cancelled("design"))
+        } else {
+            Ok(())
+        }
+    }
 }
 
 /// What a strategy decided: the pixels to remove and what else to cut and count.

@@ -133,6 +133,17 @@ pub struct DesignFile {
 
 /// Run the design; writes `OUT/design.json` atomically and returns its content.
 pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Result<DesignFile> {
+    design_cancellable(path, opts, timings, &load::never)
+}
+
+/// [`design`], polling `cancel` between stages and solves: once it turns true the design stops
+/// with [`Error::Cancelled`] and writes nothing.
+pub fn design_cancellable(
+    path: &Path,
+    opts: &DesignOptions,
+    timings: &mut Timings,
+    cancel: &(dyn Fn() -> bool + Sync),
+) -> Result<DesignFile> {
     let m = &opts.model;
     let Some(w) = m.waterline else {
         return Err(Error::Invalid("give --waterline (e.g. 40% or 35mm)".into()));
@@ -144,9 +155,14 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     let (hs, target) = prep.target_at(h)?;
     let mesh_hs = hydrostatics(prep.posed.mesh(), h);
     timings.lap("sliced hydrostatics");
-    let ctx = prep.context(target);
+    let ctx = DesignContext {
+        cancel,
+        ..prep.context(target)
+    };
+    ctx.check_cancel()?;
     let plan = plan_load(&ctx, opts)?;
     timings.lap("LP");
+    ctx.check_cancel()?;
     let sol = &plan.solution;
     let cuts = cut_layers_with(slices, regions, grid, &plan.removed, &plan.extra)?;
     timings.lap("round + cut-outs");
@@ -249,6 +265,7 @@ fn plan_load(ctx: &DesignContext, opts: &DesignOptions) -> Result<Plan> {
     };
     let mut why: Vec<(LoadKind, Infeasible)> = Vec::new();
     for &kind in kinds {
+        ctx.check_cancel()?;
         match plan_kind(ctx, kind, &catalog, opts)? {
             Ok(plan) => return Ok(plan),
             Err(w) => why.push((kind, w)),
@@ -449,5 +466,65 @@ impl DesignSummary {
         }
         s += &self.report.render();
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    use super::*;
+    use crate::mesh::pose::{Orientation, PoseSpec, Waterline};
+    use crate::physics::analyze::AnalyzeOptions;
+
+    /// Spot 60 mm high on its side at 80 %: too light for plywood, so `auto` plans several
+    /// loadings, each a cancellation point.
+    fn heavy_request(out: &Path) -> DesignOptions {
+        let model = AnalyzeOptions {
+            load: Default::default(),
+            pose: PoseSpec {
+                orientation: Orientation::Up([1.0, 0.0, 0.0]),
+                scale: None,
+                height_mm: Some(60.0),
+            },
+            waterline: Some(Waterline::Fraction(0.80)),
+            fluid_density_g_cm3: 1.0,
+            density_g_cm3: None,
+        };
+        DesignOptions {
+            load: LoadKind::Auto,
+            pixel_mm: 4.0,
+            ..DesignOptions::new(model, out)
+        }
+    }
+
+    #[test]
+    fn a_cancelled_design_stops_between_solves_and_writes_nothing() {
+        let spot = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/spot.stl");
+        let dir = tempfile::tempdir().unwrap();
+        let opts = heavy_request(dir.path());
+        // Uncancelled: it polls more than twice (before the plan, between loadings, after).
+        let polls = AtomicUsize::new(0);
+        let count = || {
+            polls.fetch_add(1, Ordering::SeqCst);
+            false
+        };
+        design_cancellable(&spot, &opts, &mut Timings::start(), &count).unwrap();
+        let total = polls.load(Ordering::SeqCst);
+        assert!(total > 2, "{total} polls");
+        std::fs::remove_file(dir.path().join("design.json")).unwrap();
+        // Cancelled at every poll before the last: it stops there and writes nothing.
+        for k in 0..total {
+            let polls = AtomicUsize::new(0);
+            let stop = || polls.fetch_add(1, Ordering::SeqCst) >= k;
+            let e = design_cancellable(&spot, &opts, &mut Timings::start(), &stop).unwrap_err();
+            assert!(matches!(e, Error::Cancelled(_)), "poll {k}: {e}");
+            assert_eq!(
+                polls.load(Ordering::SeqCst),
+                k + 1,
+                "stopped at the poll that said so"
+            );
+            assert!(!dir.path().join("design.json").exists());
+        }
     }
 }

@@ -195,6 +195,7 @@ impl Prepared {
             thickness_mm: self.thickness_mm,
             wall_mm: self.wall_mm,
             overlap_mm: self.overlap_mm,
+            cancel: &crate::design::load::never,
         }
     }
 

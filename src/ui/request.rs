@@ -87,6 +87,7 @@ impl From<Error> for ApiError {
             Error::Invalid(m) if m.contains("no design") => 422,
             Error::Invalid(_) | Error::Mesh { .. } => 400,
             Error::Io { .. } | Error::Port { .. } | Error::Stream(_) => 500,
+            Error::Cancelled(_) => 409,
         };
         ApiError::new(status, e.to_string())
     }

@@ -73,7 +73,11 @@ pub fn design(state: &Arc<State>, body: &[u8]) -> ApiResult {
         })?;
         let mut opts = opts;
         opts.out = staging.clone();
-        let got = crate::design::design(&cur.path, &opts, &mut Timings::start());
+        // Stops between solves once cancelled: the worker is free for the next request.
+        let got =
+            crate::design::design_cancellable(&cur.path, &opts, &mut Timings::start(), &|| {
+                h.cancelled()
+            });
         let moved = match (&got, h.cancelled()) {
             (Ok(_), false) => {
                 std::fs::rename(staging.join("design.json"), st.opts.out.join("design.json"))

@@ -102,6 +102,7 @@ pub fn plan(
             return finish::finish(ctx, &cells, &pocket, &layout, material, iterations);
         }
         iterations += 1;
+        ctx.check_cancel()?;
         let (values, mismatch) = match solve_with_pocket(ctx, &layout, &pocket, ratio)? {
             Ok(r) => r,
             Err(why) => return Ok(Err(why)),
@@ -284,6 +285,7 @@ mod tests {
             thickness_mm: 3.0,
             wall_mm: 6.0,
             overlap_mm: 4.0,
+            cancel: &crate::design::load::never,
         }
     }
 

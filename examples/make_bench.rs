@@ -16,8 +16,9 @@ use std::time::Instant;
 use buoyant::design::load::LoadKind;
 use buoyant::design::{DesignOptions, design};
 use buoyant::make::write_job;
+use buoyant::util::geom2d::{ring_bbox, ring_signed_area};
 use buoyant::util::timings::Timings;
-use buoyant::verify::{VerifyOptions, read_design, verify_dir};
+use buoyant::verify::{VerifyOptions, read_design, read_job, verify_dir};
 
 /// One `make` run to measure.
 struct Case {
@@ -123,13 +124,15 @@ fn run(c: &Case) {
     };
     verify_dir(dir.path(), &vo).unwrap();
     let t_verify = t2.elapsed().as_secs_f64();
+    let (fit, fit_in, fit_sheets) = cut_out_candidates(dir.path(), s.spacing_mm, &s.utilisation);
     let u = &s.utilisation;
     let mean = u.iter().sum::<f64>() / u.len().max(1) as f64;
     let util: Vec<String> = u.iter().map(|x| format!("{:.0}", x * 100.0)).collect();
     println!(
         "{} on {}, part-in-part {}: {} layers, {} pieces, {} sheets (lower bound {}), {} in cut-outs, \
          utilisation mean {:.0} % [{}], nesting {:.1} s; make wall time {:.1} s (design {:.2} s, \
-         layout + outputs + G-code {:.1} s, verify {:.2} s)",
+         layout + outputs + G-code {:.1} s, verify {:.2} s); pieces whose bounding box fits in \
+         another's cut-out: {} ({} of them in one), {:.3} sheets of footprint",
         c.label,
         c.machine,
         c.part_in_part,
@@ -144,8 +147,56 @@ fn run(c: &Case) {
         t_design + t_layout + t_verify,
         t_design,
         t_layout,
-        t_verify
+        t_verify,
+        fit,
+        fit_in,
+        fit_sheets
     );
+}
+
+/// How much part-in-part could still save, at most: the pieces whose bounding box (in a quarter
+/// turn) fits inside the bounding box of another piece's cut-out with the spacing all round, as
+/// `(count, already in a cut-out, their footprint in sheets)`. A piece failing this test fits no
+/// cut-out in any quarter turn.
+fn cut_out_candidates(dir: &Path, spacing_mm: f64, utilisation: &[f64]) -> (usize, usize, f64) {
+    let job = read_job(dir).unwrap().unwrap();
+    let parts: Vec<_> = job.sheets.iter().flat_map(|s| &s.parts).collect();
+    // Utilisation is net part area over the usable sheet area: the usable area follows.
+    let net: f64 = parts
+        .iter()
+        .map(|p| {
+            ring_signed_area(&p.outer[0].points).abs()
+                - p.inner
+                    .iter()
+                    .map(|h| ring_signed_area(&h.points).abs())
+                    .sum::<f64>()
+        })
+        .sum();
+    let usable_mm2 = net / utilisation.iter().sum::<f64>();
+    let dims = |r: &[[f64; 2]]| {
+        let b = ring_bbox(r);
+        (b[2] - b[0], b[3] - b[1])
+    };
+    let holes: Vec<(usize, (f64, f64))> = parts
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| p.inner.iter().map(move |h| (i, dims(&h.points))))
+        .collect();
+    let (mut n, mut inside, mut area) = (0, 0, 0.0);
+    for (i, p) in parts.iter().enumerate() {
+        let outer = &p.outer[0].points;
+        let (w, h) = dims(outer);
+        let fits = |(hw, hh): (f64, f64)| {
+            let g = 2.0 * spacing_mm;
+            (w + g <= hw && h + g <= hh) || (h + g <= hw && w + g <= hh)
+        };
+        if holes.iter().any(|&(j, d)| j != i && fits(d)) {
+            n += 1;
+            inside += usize::from(p.nest_depth > 0);
+            area += ring_signed_area(outer).abs();
+        }
+    }
+    (n, inside, area / usable_mm2)
 }
 
 fn main() {

@@ -27,6 +27,10 @@ pub enum Error {
     /// A command-line value or option combination is invalid.
     #[error("{0}")]
     Invalid(String),
+    /// The request is well formed but no design meets it (`PATH: no design: why`); its own
+    /// variant so callers tell it from a bad value without reading the text.
+    #[error("{0}")]
+    Infeasible(String),
     /// A serial port could not be opened or failed.
     #[error("serial port {port}: {message}")]
     Port {

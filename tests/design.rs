@@ -219,3 +219,30 @@ fn infeasible_requests_are_explained() {
         "nothing written on failure"
     );
 }
+
+#[test]
+fn an_infeasible_request_is_its_own_error_variant() {
+    // Callers (the ui's 422) tell "no design meets this" from a bad value by the variant, not
+    // by the message's words; the message stays the CLI's.
+    let dir = tempfile::tempdir().unwrap();
+    let b = write_box(dir.path(), "box.stl", [200.0, 120.0, 60.0]);
+    let model = buoyant::physics::analyze::AnalyzeOptions {
+        waterline: Some(buoyant::mesh::pose::Waterline::Mm(3.0)),
+        fluid_density_g_cm3: 1.0,
+        ..Default::default()
+    };
+    let mut opts = buoyant::design::DesignOptions::new(model, &dir.path().join("out"));
+    opts.pixel_mm = 2.0;
+    let got = buoyant::design::design(
+        Path::new(&b),
+        &opts,
+        &mut buoyant::util::timings::Timings::start(),
+    );
+    match got {
+        Err(buoyant::Error::Infeasible(m)) => {
+            assert!(m.contains(": no design: too heavy"), "{m}")
+        }
+        Err(e) => panic!("not Error::Infeasible: {e:?}"),
+        Ok(_) => panic!("a 3 mm waterline on a 60 mm plywood box has a design"),
+    }
+}

@@ -163,6 +163,13 @@ fn bad_requests_are_4xx_with_a_message_and_the_server_goes_on() {
             400,
             "no direction",
         ),
+        // A bad value whose text says "no design" is still a bad value, not an infeasible one.
+        (
+            "/api/feasibility",
+            r#"{"waterline_pct": 40, "material": "no design"}"#,
+            400,
+            "no profile named 'no design'",
+        ),
         ("/api/make", "{}", 409, "run Design first"),
         ("/api/send", r#"{"sheet": 1}"#, 409, "run Make first"),
         ("/api/nothing", "{}", 404, "the API is under /api/"),

@@ -270,7 +270,7 @@ fn plan_load(ctx: &DesignContext, opts: &DesignOptions) -> Result<Plan> {
             }
         })
         .collect();
-    Err(Error::Invalid(format!(
+    Err(Error::Infeasible(format!(
         "{}: no design: {}",
         ctx.path.display(),
         text.join("; ")

@@ -139,7 +139,7 @@ pub fn solve_explained(
 ) -> crate::Result<FillSolution> {
     match crate::physics::lp::solve(problem)? {
         Ok(s) => Ok(s),
-        Err(why) => Err(crate::Error::Invalid(format!(
+        Err(why) => Err(crate::Error::Infeasible(format!(
             "{}: no design: {}",
             path.display(),
             explain(&why, process)

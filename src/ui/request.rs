@@ -84,7 +84,7 @@ impl From<Error> for ApiError {
     /// is well formed but cannot be met, 400 for a bad value, 500 for a file the server wrote.
     fn from(e: Error) -> Self {
         let status = match &e {
-            Error::Invalid(m) if m.contains("no design") => 422,
+            Error::Infeasible(_) => 422,
             Error::Invalid(_) | Error::Mesh { .. } => 400,
             Error::Io { .. } | Error::Port { .. } | Error::Stream(_) => 500,
         };
@@ -406,8 +406,12 @@ mod tests {
 
     #[test]
     fn library_errors_map_to_statuses() {
-        let e: ApiError = Error::Invalid("spot.stl: no design: too heavy".into()).into();
+        let e: ApiError = Error::Infeasible("spot.stl: no design: too heavy".into()).into();
         assert_eq!(e.status, 422);
+        // The status comes from the variant, never the text: a bad value naming "no design"
+        // (a profile of that name) is still the client's mistake.
+        let e: ApiError = Error::Invalid("no profile named 'no design'; known: x".into()).into();
+        assert_eq!(e.status, 400);
         let e: ApiError = Error::mesh("x.stl", "not closed").into();
         assert_eq!(e.status, 400);
     }

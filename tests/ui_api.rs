@@ -7,7 +7,7 @@ mod ui_common;
 use std::time::Duration;
 
 use serde_json::Value;
-use ui_common::{Server, bin, data};
+use ui_common::{KillOnDrop, Server, bin, data};
 
 /// Run the CLI with `args` and parse its JSON stdout.
 fn cli_json(args: &[&str]) -> Value {
@@ -515,20 +515,23 @@ fn design_make_and_send_run_as_jobs() {
     alive(&s);
 }
 
-/// `buoyant ui ARGS --port 0 --out DIR` with stdout and stderr piped, and its first line.
-fn spawn_ui(args: &[&str], dir: &std::path::Path) -> (std::process::Child, String) {
-    let mut child = bin()
-        .arg("ui")
-        .args(args)
-        .args(["--port", "0", "--out"])
-        .arg(dir)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+/// `buoyant ui ARGS --port 0 --out DIR` with stdout and stderr piped, and its first line; the
+/// child is guarded from the start, so a failed check anywhere after kills it.
+fn spawn_ui(args: &[&str], dir: &std::path::Path) -> (KillOnDrop, String) {
+    let mut child = KillOnDrop(
+        bin()
+            .arg("ui")
+            .args(args)
+            .args(["--port", "0", "--out"])
+            .arg(dir)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     let mut first = String::new();
     std::io::BufRead::read_line(
-        &mut std::io::BufReader::new(child.stdout.as_mut().unwrap()),
+        &mut std::io::BufReader::new(child.0.stdout.as_mut().unwrap()),
         &mut first,
     )
     .unwrap();
@@ -543,14 +546,15 @@ fn ctrl_c_stops_the_server_cleanly() {
         first.starts_with("buoyant ui: http://127.0.0.1:"),
         "{first}"
     );
-    let pid = child.id().to_string();
+    let pid = child.0.id().to_string();
     assert!(
         bin_kill(&pid),
         "could not send SIGINT to the server (pid {pid})"
     );
     let t = std::time::Instant::now();
     loop {
-        if let Some(st) = child.try_wait().unwrap() {
+        // Once reaped here, the guard's kill on drop is a no-op (the handle knows it exited).
+        if let Some(st) = child.0.try_wait().unwrap() {
             assert!(st.success(), "exit status {st}");
             break;
         }
@@ -563,10 +567,10 @@ fn ctrl_c_stops_the_server_cleanly() {
 fn listening_beyond_loopback_warns() {
     let dir = tempfile::tempdir().unwrap();
     let (mut child, first) = spawn_ui(&["--listen", "0.0.0.0"], dir.path());
-    let _ = child.kill();
-    let out = child.wait_with_output().unwrap();
+    let _ = child.0.kill();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.0.stderr.take().unwrap(), &mut err).unwrap();
     assert!(first.starts_with("buoyant ui: http://0.0.0.0:"), "{first}");
-    let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("warning: --listen 0.0.0.0 is not loopback"),
         "{err}"

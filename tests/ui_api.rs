@@ -418,6 +418,45 @@ fn the_latest_preview_is_always_answered_and_each_answer_is_its_own() {
 }
 
 #[test]
+fn only_the_latest_finished_jobs_and_uploads_are_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = Server::start(dir.path(), &[data("cube_unit.stl").to_str().unwrap()]);
+    let cube = std::fs::read(data("cube_unit.stl")).unwrap();
+    for _ in 0..7 {
+        assert_eq!(s.post_bytes("/api/upload", &cube).status, 200);
+    }
+    let mut kept: Vec<String> = std::fs::read_dir(dir.path().join("uploads"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    let want: Vec<String> = (3..=7).map(|n| format!("upload-{n}.stl")).collect();
+    assert_eq!(kept, want, "the current upload and the 4 before it");
+    assert_eq!(s.get("/api/mesh").json()["name"], "upload-7");
+    // Jobs that fail at once (no such material): 34 of them, more than the 32 kept.
+    let body = r#"{"waterline_pct": 40, "material": "no-such-sheet"}"#;
+    let ids: Vec<Value> = (0..34)
+        .map(|_| {
+            let id = s.post("/api/design", body).json()["job"].clone();
+            assert_eq!(s.wait_job(&id, Duration::from_secs(60))["state"], "failed");
+            id
+        })
+        .collect();
+    for id in &ids[..2] {
+        let a = s.get(&format!("/api/job/{id}"));
+        assert_eq!(a.status, 404, "{}", a.text);
+        assert!(a.text.contains("forgotten"), "{}", a.text);
+        assert_eq!(s.post(&format!("/api/job/{id}/cancel"), "").status, 404);
+    }
+    for id in &ids[2..] {
+        assert_eq!(s.get(&format!("/api/job/{id}")).status, 200, "job {id}");
+    }
+    let a = s.get("/api/job/999");
+    assert_eq!(a.status, 404);
+    assert!(a.text.contains("no job 999"), "{}", a.text);
+}
+
+#[test]
 fn design_make_and_send_run_as_jobs() {
     let (dir, s, spot) = spot_server();
     let spot = spot.as_str();

@@ -92,7 +92,8 @@ fn model_name(path: &Path) -> String {
 
 /// `POST /api/upload`: the body is a mesh file; it is written as `DIR/uploads/upload-N.stl`
 /// (or `.obj` for text that is not an ASCII STL), read like any mesh file and, when it is a good
-/// mesh, becomes the current one. A bad one leaves the current mesh as it was.
+/// mesh, becomes the current one. A bad one leaves the current mesh as it was. Older uploads
+/// beyond the few kept are deleted ([`crate::ui::uploads`]).
 pub fn upload(state: &State, body: &[u8]) -> ApiResult {
     if body.is_empty() {
         return Err(ApiError::bad(
@@ -121,6 +122,8 @@ pub fn upload(state: &State, body: &[u8]) -> ApiResult {
             path: path.clone(),
             version,
         });
+        // Under the mesh lock, so no request can take up a file while it is deleted.
+        state.upload_files.added(path.clone(), &path);
         version
     };
     Ok(json!({

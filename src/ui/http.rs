@@ -222,15 +222,18 @@ fn route(state: &Arc<State>, method: &Method, path: &str, body: &[u8]) -> Answer
                 Err(e) => Answer::error(&e),
             };
         }
-        (Method::Get, p) if p.starts_with("/api/job/") => {
-            job_number(p, "").and_then(|id| state.jobs.status(id).ok_or_else(|| no_job(id)))
-        }
+        (Method::Get, p) if p.starts_with("/api/job/") => job_number(p, "").and_then(|id| {
+            state
+                .jobs
+                .status(id)
+                .ok_or_else(|| state.jobs.not_found(id))
+        }),
         (Method::Post, p) if p.starts_with("/api/job/") && p.ends_with("/cancel") => {
             job_number(p, "/cancel").and_then(|id| {
                 if state.jobs.cancel(id) {
                     Ok(serde_json::json!({ "job": id, "cancelling": true }))
                 } else {
-                    Err(no_job(id))
+                    Err(state.jobs.not_found(id))
                 }
             })
         }
@@ -247,13 +250,6 @@ fn route(state: &Arc<State>, method: &Method, path: &str, body: &[u8]) -> Answer
         Ok(v) => Answer::json(200, &v),
         Err(e) => Answer::error(&e),
     }
-}
-
-fn no_job(id: u64) -> ApiError {
-    ApiError::new(
-        404,
-        format!("no job {id}: start one with design, make or send"),
-    )
 }
 
 /// N of `/api/sheet/N.svg`: a number, never a path.

@@ -1,7 +1,9 @@
 //! Long work (design, make, send) as background jobs: each runs in its own thread with a cancel
 //! flag and a progress counter the page polls; a panic in one becomes its error, not the server's.
+//! Only the [`MAX_FINISHED_JOBS`] most recently finished jobs are kept (running ones always), so a
+//! long session's table stays small.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -60,11 +62,35 @@ struct Job {
     outcome: Mutex<Option<(JobState, Value)>>,
 }
 
+/// Finished jobs kept for polling; older finished ones are forgotten (a poll for one is a 404).
+pub const MAX_FINISHED_JOBS: usize = 32;
+
+/// The jobs kept: running ones and the latest finished, with the order they finished in.
+#[derive(Default)]
+struct Table {
+    map: BTreeMap<u64, Arc<Job>>,
+    /// Ids of the finished jobs in `map`, the earliest to finish first: the next to forget.
+    finished: VecDeque<u64>,
+}
+
+impl Table {
+    /// Note that job `id` finished, forgetting the earliest finished beyond the limit. By finish
+    /// order, not id, so a long job started early is still there for its last poll.
+    fn finish(&mut self, id: u64) {
+        self.finished.push_back(id);
+        while self.finished.len() > MAX_FINISHED_JOBS {
+            if let Some(old) = self.finished.pop_front() {
+                self.map.remove(&old);
+            }
+        }
+    }
+}
+
 /// Every job of this server, by id (from 1).
 #[derive(Default)]
 pub struct Jobs {
     next: AtomicU64,
-    map: Mutex<BTreeMap<u64, Arc<Job>>>,
+    table: Arc<Mutex<Table>>,
 }
 
 /// What a job function returns: its result object, or an error for the page.
@@ -87,7 +113,8 @@ impl Jobs {
             }),
             outcome: Mutex::new(None),
         });
-        self.lock().insert(id, job.clone());
+        self.lock().map.insert(id, job.clone());
+        let table = self.table.clone();
         std::thread::spawn(move || {
             let handle = job.handle.clone();
             let got = catch_unwind(AssertUnwindSafe(|| work(&handle)));
@@ -101,17 +128,31 @@ impl Jobs {
                 ),
             };
             *job.outcome.lock().unwrap_or_else(|e| e.into_inner()) = Some(outcome);
+            table.lock().unwrap_or_else(|e| e.into_inner()).finish(id);
         });
         id
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, BTreeMap<u64, Arc<Job>>> {
-        self.map.lock().unwrap_or_else(|e| e.into_inner())
+    fn lock(&self) -> std::sync::MutexGuard<'_, Table> {
+        self.table.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The 404 for job `id`, saying whether it was forgotten or never started.
+    pub fn not_found(&self, id: u64) -> ApiError {
+        let message = if id >= 1 && id <= self.next.load(Ordering::SeqCst) {
+            format!(
+                "job {id} finished and was forgotten: the server keeps only the \
+                 {MAX_FINISHED_JOBS} most recently finished jobs; start it again"
+            )
+        } else {
+            format!("no job {id}: start one with design, make or send")
+        };
+        ApiError::new(404, message)
     }
 
     /// The job's state as `GET /api/job/ID` answers it.
     pub fn status(&self, id: u64) -> Option<Value> {
-        let job = self.lock().get(&id)?.clone();
+        let job = self.lock().map.get(&id)?.clone();
         let h = &job.handle;
         let outcome = job
             .outcome
@@ -142,7 +183,7 @@ impl Jobs {
 
     /// Ask job `id` to stop; false when there is no such job.
     pub fn cancel(&self, id: u64) -> bool {
-        match self.lock().get(&id) {
+        match self.lock().map.get(&id) {
             Some(j) => {
                 j.handle.cancel.store(true, Ordering::SeqCst);
                 true
@@ -153,14 +194,14 @@ impl Jobs {
 
     /// Ask every job to stop (the server is shutting down).
     pub fn cancel_all(&self) {
-        for j in self.lock().values() {
+        for j in self.lock().map.values() {
             j.handle.cancel.store(true, Ordering::SeqCst);
         }
     }
 
     /// Whether any job is still running.
     pub fn any_running(&self) -> bool {
-        self.lock().values().any(|j| {
+        self.lock().map.values().any(|j| {
             j.outcome
                 .lock()
                 .unwrap_or_else(|e| e.into_inner())
@@ -230,5 +271,55 @@ mod tests {
         assert!(!jobs.cancel(999));
         assert!(jobs.status(999).is_none());
         assert!(!jobs.any_running());
+    }
+
+    /// Wait until job `id` ended and the table noted it (right after its outcome is set).
+    fn wait_noted(jobs: &Jobs, id: u64) {
+        let t = Instant::now();
+        while !jobs.lock().finished.contains(&id) {
+            assert!(t.elapsed() < Duration::from_secs(10), "job {id} not noted");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    #[test]
+    fn only_the_latest_finished_jobs_are_kept_and_running_ones_never_go() {
+        let jobs = Jobs::default();
+        let release = Arc::new(AtomicBool::new(false));
+        let r = release.clone();
+        let slow = jobs.start("t", move |_| {
+            while !r.load(Ordering::SeqCst) {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Ok(Value::Null)
+        });
+        let quick: Vec<u64> = (0..MAX_FINISHED_JOBS + 8)
+            .map(|_| {
+                let id = jobs.start("t", |_| Ok(Value::Null));
+                wait_noted(&jobs, id);
+                id
+            })
+            .collect();
+        assert_eq!(jobs.lock().map.len(), MAX_FINISHED_JOBS + 1);
+        // The oldest job is still running: kept, and cancellable.
+        assert_eq!(jobs.status(slow).unwrap()["state"], "running");
+        for id in &quick[..8] {
+            assert!(jobs.status(*id).is_none(), "job {id} kept");
+            assert!(!jobs.cancel(*id));
+            let e = jobs.not_found(*id);
+            assert_eq!(e.status, 404);
+            assert!(e.message.contains("forgotten"), "{}", e.message);
+        }
+        for id in &quick[8..] {
+            assert_eq!(jobs.status(*id).unwrap()["state"], "done");
+        }
+        // Finished last, the long job is the newest finished: the earliest kept quick one goes.
+        release.store(true, Ordering::SeqCst);
+        wait_noted(&jobs, slow);
+        assert_eq!(jobs.status(slow).unwrap()["state"], "done");
+        assert!(jobs.status(quick[8]).is_none());
+        assert!(jobs.status(quick[9]).is_some());
+        let never = jobs.not_found(999);
+        assert!(never.message.starts_with("no job 999"), "{}", never.message);
     }
 }

@@ -8,14 +8,15 @@
 //! every body, and keeps running after any error (panics in workers included). Each request runs
 //! in its own thread; design, make and send are jobs ([`jobs`]) the page polls.
 //!
-//! Modules: [`request`] (bodies and their checks), [`jobs`] (background work), `api` (the
-//! preview endpoints), `work` (design, make, send), `http` (routing, bodies, responses); the
-//! page is in `src/ui/page/`.
+//! Modules: [`request`] (bodies and their checks), [`jobs`] (background work), [`uploads`] (which
+//! upload files are kept), `api` (the preview endpoints), `work` (design, make, send), `http`
+//! (routing, bodies, responses); the page is in `src/ui/page/`.
 
 mod api;
 mod http;
 pub mod jobs;
 pub mod request;
+pub mod uploads;
 mod work;
 
 use std::net::{IpAddr, SocketAddr};
@@ -72,6 +73,8 @@ struct State {
     running: [Mutex<()>; 3],
     /// Uploads so far (names the next upload file).
     uploads: std::sync::atomic::AtomicU64,
+    /// The upload files kept on disk and the ones in use.
+    upload_files: uploads::Uploads,
     /// The explorer of the latest pose, reused while only the waterline changes.
     explorer: Mutex<Option<api::CachedExplorer>>,
     /// Held by jobs that write design.json or the sheets, so two never write at once.
@@ -88,19 +91,49 @@ enum Preview {
     Explore = 2,
 }
 
+/// The current mesh as a request or job reads it: its upload file stays on disk while held.
+struct Held {
+    cur: Current,
+    _pin: uploads::Pin,
+}
+
+impl std::ops::Deref for Held {
+    type Target = Current;
+    fn deref(&self) -> &Current {
+        &self.cur
+    }
+}
+
 impl State {
-    /// The current mesh, or an error asking for one.
-    fn current(&self) -> std::result::Result<Current, request::ApiError> {
-        self.mesh
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .clone()
-            .ok_or_else(|| {
-                request::ApiError::new(
-                    409,
-                    "no mesh loaded: upload an STL or OBJ file (or start `buoyant ui MESH`)",
-                )
-            })
+    /// The server's state before its first request.
+    fn new(opts: UiOptions, port: u16, mesh: Option<Current>) -> State {
+        State {
+            port,
+            opts,
+            mesh: Mutex::new(mesh),
+            jobs: jobs::Jobs::default(),
+            latest: Default::default(),
+            running: Default::default(),
+            uploads: Default::default(),
+            upload_files: Default::default(),
+            explorer: Mutex::new(None),
+            work: Mutex::new(()),
+            made: Mutex::new(None),
+        }
+    }
+
+    /// The current mesh, held for the caller, or an error asking for one.
+    fn current(&self) -> std::result::Result<Held, request::ApiError> {
+        let guard = self.mesh.lock().unwrap_or_else(|e| e.into_inner());
+        let cur = guard.clone().ok_or_else(|| {
+            request::ApiError::new(
+                409,
+                "no mesh loaded: upload an STL or OBJ file (or start `buoyant ui MESH`)",
+            )
+        })?;
+        // Pinned under the mesh lock, which an upload's clean-up also holds.
+        let pin = self.upload_files.pin(&cur.path);
+        Ok(Held { cur, _pin: pin })
     }
     /// A new request number for `kind` (the latest from now on).
     fn begin(&self, kind: Preview) -> u64 {
@@ -145,18 +178,7 @@ pub fn serve(opts: UiOptions) -> Result<()> {
     println!("buoyant ui: http://{shown}:{}/", bound.port());
     use std::io::Write;
     let _ = std::io::stdout().flush();
-    let state = Arc::new(State {
-        port: bound.port(),
-        opts,
-        mesh: Mutex::new(mesh),
-        jobs: jobs::Jobs::default(),
-        latest: Default::default(),
-        running: Default::default(),
-        uploads: Default::default(),
-        explorer: Mutex::new(None),
-        work: Mutex::new(()),
-        made: Mutex::new(None),
-    });
+    let state = Arc::new(State::new(opts, bound.port(), mesh));
     while !state.opts.stop.load(Ordering::SeqCst) {
         match server.recv_timeout(Duration::from_millis(100)) {
             Ok(Some(req)) => {

@@ -418,6 +418,54 @@ fn the_latest_preview_is_always_answered_and_each_answer_is_its_own() {
 }
 
 #[test]
+fn two_pages_dragging_at_once_each_get_their_latest_answered() {
+    let (_dir, s, _) = spot_server();
+    let s = std::sync::Arc::new(s);
+    // Two tabs dragging at once, their requests interleaved 40 ms apart (a0, b0, a1, b1, ...):
+    // each tab's older requests may give way to its newer ones, never to the other tab's.
+    let n = 3;
+    let answers: Vec<(usize, usize, u16, Value)> = std::thread::scope(|scope| {
+        let hs: Vec<_> = (0..2 * n)
+            .map(|k| {
+                let s = s.clone();
+                let (tab, i) = (k % 2, k / 2);
+                scope.spawn(move || {
+                    std::thread::sleep(Duration::from_millis(40 * k as u64));
+                    let up = if tab == 0 {
+                        "[1, {d}, 0]"
+                    } else {
+                        "[0, 1, {d}]"
+                    };
+                    let up = up.replace("{d}", &(0.02 * i as f64).to_string());
+                    let pct = 30 + 10 * tab + i;
+                    let body =
+                        format!(r#"{{"up": {up}, "height_mm": 100, "waterline_pct": {pct}}}"#);
+                    let a = s.post_as(["tab-a", "tab-b"][tab], "/api/feasibility", &body);
+                    (tab, i, a.status, a.json())
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (tab, i, status, v) in &answers {
+        match status {
+            200 => assert_eq!(
+                v["waterline_pct"].as_f64().unwrap().round(),
+                (30 + 10 * tab + i) as f64,
+                "tab {tab} request {i}: {v}"
+            ),
+            409 => assert!(i + 1 < n, "tab {tab}'s latest was superseded: {v}"),
+            _ => panic!("tab {tab} request {i}: {status}: {v}"),
+        }
+    }
+    // A client id is a short plain word; a bad one is refused and says so.
+    let a = s.post_as("no spaces", "/api/analyze", "{}");
+    assert_eq!(a.status, 400, "{}", a.text);
+    assert!(a.text.contains("X-Buoyant-Client"), "{}", a.text);
+    alive(&s);
+}
+
+#[test]
 fn only_the_latest_finished_jobs_and_uploads_are_kept() {
     let dir = tempfile::tempdir().unwrap();
     let s = Server::start(dir.path(), &[data("cube_unit.stl").to_str().unwrap()]);

@@ -1,6 +1,7 @@
 //! The preview endpoints: the mesh, uploads, analyze, feasibility, the explore sweep and the
-//! ranking of up-directions. They answer the CLI's `--json` objects; a preview overtaken by a newer one of its kind answers 409
-//! without doing its heavy part ("latest wins").
+//! ranking of up-directions. They answer the CLI's `--json` objects; a preview overtaken by a
+//! newer one of its kind from the same client answers 409 without doing its heavy part ("latest
+//! wins", [`crate::ui::latest`]).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -13,8 +14,9 @@ use crate::explore::orient::{Source, candidates};
 use crate::explore::{DEFAULT_PIXEL_MM, ExploreOptions, Explorer};
 use crate::mesh::pose::{PoseSpec, Waterline};
 use crate::physics::analyze::AnalyzeOptions;
+use crate::ui::latest::{Preview, Ticket};
 use crate::ui::request::{self, ApiError, Body, shell_quote, to_json};
-use crate::ui::{Current, Preview, State};
+use crate::ui::{Current, State};
 use crate::util::timings::Timings;
 
 /// Pixel size of the previews' fill LP (mm): coarse, as explore sweeps.
@@ -157,12 +159,12 @@ pub fn analyze_options(state: &State, b: &Body) -> Result<AnalyzeOptions, ApiErr
 
 /// `POST /api/analyze`: exactly `buoyant analyze --json` for the same pose, waterline and
 /// densities.
-pub fn analyze(state: &State, body: &[u8]) -> ApiResult {
+pub fn analyze(state: &State, client: &str, body: &[u8]) -> ApiResult {
     let b = request::parse(body)?;
     let opts = analyze_options(state, &b)?;
     let cur = state.current()?;
-    let n = state.begin(Preview::Analyze);
-    let report = exclusive(state, Preview::Analyze, n, || {
+    let t = state.latest.begin(client, Preview::Analyze);
+    let report = exclusive(state, &t, || {
         Ok(crate::physics::analyze::analyze(
             &cur.path,
             &opts,
@@ -173,13 +175,8 @@ pub fn analyze(state: &State, body: &[u8]) -> ApiResult {
 }
 
 /// The explorer for the pose of `b` (built unless the cached one has that pose), or `None`
-/// when request `n` of `kind` was overtaken while waiting for it.
-fn explorer_for(
-    state: &State,
-    b: &Body,
-    kind: Preview,
-    n: u64,
-) -> Result<Option<Arc<Explorer>>, ApiError> {
+/// when request `t` was overtaken while waiting for it.
+fn explorer_for(state: &State, b: &Body, t: &Ticket) -> Result<Option<Arc<Explorer>>, ApiError> {
     let cur = state.current()?;
     let key = ExplorerKey {
         version: cur.version,
@@ -193,7 +190,7 @@ fn explorer_for(
             return Ok(Some(c.explorer.clone()));
         }
     }
-    if state.superseded(kind, n) {
+    if state.latest.superseded(t) {
         return Ok(None);
     }
     let loaded = check_preview_size(state, &cur.path, &key)?;
@@ -201,7 +198,7 @@ fn explorer_for(
     // it is kept only if no newer request came while it was built.
     let opts = explore_options(state, &key, &cur.path);
     let explorer = Arc::new(Explorer::from_mesh(&cur.path, loaded, &opts)?);
-    if state.superseded(kind, n) {
+    if state.latest.superseded(t) {
         return Ok(None);
     }
     let mut cache = state.explorer.lock().unwrap_or_else(|e| e.into_inner());
@@ -246,29 +243,33 @@ fn check_preview_size(
     Ok(loaded)
 }
 
-/// Run `work` for request `n` of `kind` once no other request of that kind computes, unless a
-/// newer one came while it waited (409).
+/// Run `work` for request `t` once no other request of its kind computes (from any client: they
+/// share the cores), unless a newer one from its client came while it waited (409).
 fn exclusive<T>(
     state: &State,
-    kind: Preview,
-    n: u64,
+    t: &Ticket,
     work: impl FnOnce() -> Result<T, ApiError>,
 ) -> Result<T, ApiError> {
-    let _one = state.running[kind as usize]
+    let _one = state.running[t.kind as usize]
         .lock()
         .unwrap_or_else(|e| e.into_inner());
-    if state.superseded(kind, n) {
+    if state.latest.superseded(t) {
         return Err(superseded());
     }
     work()
 }
 
-/// A new request of `kind` and the explorer of its pose, or 409 when a newer request came while
-/// it waited for one.
-fn prepared(state: &State, b: &Body, kind: Preview) -> Result<(Arc<Explorer>, u64), ApiError> {
-    let n = state.begin(kind);
-    match explorer_for(state, b, kind, n)? {
-        Some(ex) => Ok((ex, n)),
+/// A new request of `kind` from `client` and the explorer of its pose, or 409 when a newer
+/// request came while it waited for one.
+fn prepared(
+    state: &State,
+    client: &str,
+    b: &Body,
+    kind: Preview,
+) -> Result<(Arc<Explorer>, Ticket), ApiError> {
+    let t = state.latest.begin(client, kind);
+    match explorer_for(state, b, &t)? {
+        Some(ex) => Ok((ex, t)),
         None => Err(superseded()),
     }
 }
@@ -295,12 +296,12 @@ fn explore_options(state: &State, key: &ExplorerKey, _path: &Path) -> ExploreOpt
 
 /// `POST /api/feasibility`: explore's verdict at one waterline (coarse pixels), with the
 /// command line that makes it.
-pub fn feasibility(state: &State, body: &[u8]) -> ApiResult {
+pub fn feasibility(state: &State, client: &str, body: &[u8]) -> ApiResult {
     let b = request::parse(body)?;
     let w = b.required_waterline()?;
-    let (ex, n) = prepared(state, &b, Preview::Feasibility)?;
+    let (ex, ticket) = prepared(state, client, &b, Preview::Feasibility)?;
     let t = std::time::Instant::now();
-    let verdict = exclusive(state, Preview::Feasibility, n, || {
+    let verdict = exclusive(state, &ticket, || {
         Ok(ex.at(w.resolve_mm(ex.posed_height_mm()))?)
     })?;
     let mut v = to_json(&verdict)?;
@@ -312,20 +313,20 @@ pub fn feasibility(state: &State, body: &[u8]) -> ApiResult {
 }
 
 /// `POST /api/explore`: the sweep over waterlines for the pose (`buoyant explore --json`).
-pub fn explore(state: &State, body: &[u8]) -> ApiResult {
+pub fn explore(state: &State, client: &str, body: &[u8]) -> ApiResult {
     let b = request::parse(body)?;
     let pcts = b.waterlines_pct()?;
-    // The sweep gives way to any newer preview: the live panel comes first, and the page asks
-    // for the sweep again once the changes pause.
-    let feasibility = state.latest[Preview::Feasibility as usize].load(Ordering::SeqCst);
-    let (ex, n) = prepared(state, &b, Preview::Explore)?;
+    // The sweep gives way to any newer preview of its page: the live panel comes first, and the
+    // page asks for the sweep again once the changes pause.
+    let feasibility = state.latest.now(client, Preview::Feasibility);
+    let (ex, t) = prepared(state, client, &b, Preview::Explore)?;
     let default: Vec<f64> = (1..=19).map(|k| 5.0 * k as f64).collect();
     let cancel = || {
-        state.superseded(Preview::Explore, n)
-            || state.superseded(Preview::Feasibility, feasibility)
+        state.latest.superseded(&t)
+            || state.latest.superseded(&feasibility)
             || state.opts.stop.load(Ordering::SeqCst)
     };
-    let report = exclusive(state, Preview::Explore, n, || {
+    let report = exclusive(state, &t, || {
         Ok(ex.sweep(pcts.as_deref().unwrap_or(&default), &cancel)?)
     });
     if cancel() {

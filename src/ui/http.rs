@@ -10,6 +10,7 @@ use tiny_http::{Header, Method, Request, Response};
 
 use crate::ui::State;
 use crate::ui::jobs::panic_text;
+use crate::ui::latest::{CLIENT_HEADER, client_id};
 use crate::ui::request::ApiError;
 use crate::ui::{api, work};
 
@@ -137,10 +138,13 @@ pub(super) fn handle(state: &Arc<State>, mut req: Request) {
     } else {
         MAX_JSON_BYTES
     };
-    let checked = check_origin(&req, state.port, state.opts.listen);
-    let answer = match checked.and_then(|()| read_body(&mut req, limit)) {
-        Ok(body) => catch_unwind(AssertUnwindSafe(|| route(state, &method, &path, &body)))
-            .unwrap_or_else(|p| Answer::error(&ApiError::new(500, panic_text(&*p)))),
+    let checked = check_origin(&req, state.port, state.opts.listen)
+        .and_then(|()| client_id(header(&req, CLIENT_HEADER)));
+    let answer = match checked.and_then(|client| Ok((client, read_body(&mut req, limit)?))) {
+        Ok((client, body)) => catch_unwind(AssertUnwindSafe(|| {
+            route(state, &method, &path, &client, &body)
+        }))
+        .unwrap_or_else(|p| Answer::error(&ApiError::new(500, panic_text(&*p)))),
         Err(e) => Answer::error(&e),
     };
     let ctype = Header::from_bytes(&b"Content-Type"[..], answer.content_type.as_bytes());
@@ -199,8 +203,8 @@ fn human_bytes(n: u64) -> String {
     }
 }
 
-/// The answer to `method path` with `body`.
-fn route(state: &Arc<State>, method: &Method, path: &str, body: &[u8]) -> Answer {
+/// The answer to `method path` with `body` from `client` (its latest previews win).
+fn route(state: &Arc<State>, method: &Method, path: &str, client: &str, body: &[u8]) -> Answer {
     if *method == Method::Get
         && let Some((_, ctype, text)) = PAGE.iter().find(|(p, _, _)| *p == path)
     {
@@ -209,9 +213,9 @@ fn route(state: &Arc<State>, method: &Method, path: &str, body: &[u8]) -> Answer
     let got = match (method, path) {
         (Method::Get, "/api/mesh") => api::mesh(state),
         (Method::Post, "/api/upload") => api::upload(state, body),
-        (Method::Post, "/api/analyze") => api::analyze(state, body),
-        (Method::Post, "/api/feasibility") => api::feasibility(state, body),
-        (Method::Post, "/api/explore") => api::explore(state, body),
+        (Method::Post, "/api/analyze") => api::analyze(state, client, body),
+        (Method::Post, "/api/feasibility") => api::feasibility(state, client, body),
+        (Method::Post, "/api/explore") => api::explore(state, client, body),
         (Method::Post, "/api/orientations") => api::orientations(state, body),
         (Method::Post, "/api/design") => work::design(state, body),
         (Method::Post, "/api/make") => work::make(state, body),

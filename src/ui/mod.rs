@@ -8,13 +8,15 @@
 //! every body, and keeps running after any error (panics in workers included). Each request runs
 //! in its own thread; design, make and send are jobs ([`jobs`]) the page polls.
 //!
-//! Modules: [`request`] (bodies and their checks), [`jobs`] (background work), [`uploads`] (which
-//! upload files are kept), `api` (the preview endpoints), `work` (design, make, send), `http`
-//! (routing, bodies, responses); the page is in `src/ui/page/`.
+//! Modules: [`request`] (bodies and their checks), [`jobs`] (background work), [`latest`] (which
+//! preview is a page's latest), [`uploads`] (which upload files are kept), `api` (the preview
+//! endpoints), `work` (design, make, send), `http` (routing, bodies, responses); the page is in
+//! `src/ui/page/`.
 
 mod api;
 mod http;
 pub mod jobs;
+pub mod latest;
 pub mod request;
 pub mod uploads;
 mod work;
@@ -66,8 +68,8 @@ struct State {
     port: u16,
     mesh: Mutex<Option<Current>>,
     jobs: jobs::Jobs,
-    /// Latest request number per preview kind: a superseded request skips its heavy part.
-    latest: [std::sync::atomic::AtomicU64; 3],
+    /// Latest request per client and preview kind: a superseded request skips its heavy part.
+    latest: latest::Latest,
     /// Held while a preview of that kind computes: one at a time, so a drag's requests queue
     /// here and all but the latest give up instead of sharing the cores.
     running: [Mutex<()>; 3],
@@ -81,14 +83,6 @@ struct State {
     work: Mutex<()>,
     /// What the last make wrote: the sheets' SVG and G-code files and the machine.
     made: Mutex<Option<work::Made>>,
-}
-
-/// Preview kinds with a "latest wins" counter in [`State::latest`].
-#[derive(Debug, Clone, Copy)]
-enum Preview {
-    Analyze = 0,
-    Feasibility = 1,
-    Explore = 2,
 }
 
 /// The current mesh as a request or job reads it: its upload file stays on disk while held.
@@ -134,14 +128,6 @@ impl State {
         // Pinned under the mesh lock, which an upload's clean-up also holds.
         let pin = self.upload_files.pin(&cur.path);
         Ok(Held { cur, _pin: pin })
-    }
-    /// A new request number for `kind` (the latest from now on).
-    fn begin(&self, kind: Preview) -> u64 {
-        self.latest[kind as usize].fetch_add(1, Ordering::SeqCst) + 1
-    }
-    /// Whether request `n` of `kind` was overtaken by a newer one.
-    fn superseded(&self, kind: Preview, n: u64) -> bool {
-        self.latest[kind as usize].load(Ordering::SeqCst) != n
     }
 }
 

@@ -132,6 +132,18 @@ impl Server {
         )
     }
 
+    /// POST `body` (JSON text) to `path` as the page whose id is `client` (its
+    /// `X-Buoyant-Client` header).
+    pub fn post_as(&self, client: &str, path: &str, body: &str) -> Answer {
+        Self::answer(
+            self.agent
+                .post(self.at(path))
+                .header("X-Buoyant-Client", client)
+                .content_type("application/json")
+                .send(body),
+        )
+    }
+
     /// POST raw bytes to `path`.
     pub fn post_bytes(&self, path: &str, body: &[u8]) -> Answer {
         Self::answer(

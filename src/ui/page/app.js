@@ -1,6 +1,6 @@
 // buoyant ui: the page's logic. Previews (analyze + feasibility) go out at most once per
-// animation frame, each aborting the one before (the server also drops superseded ones); the
-// sweep bar follows pose changes; Design, Make and Send are jobs polled until they end.
+// animation frame, each aborting the one before (the server also drops this page's superseded
+// ones); the sweep bar follows pose changes; Design, Make and Send are jobs polled until they end.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
@@ -29,9 +29,14 @@ function clearError() {
 window.addEventListener("error", (ev) => showError("page error: " + ev.message));
 window.addEventListener("unhandledrejection", (ev) => showError(String(ev.reason && ev.reason.message || ev.reason)));
 
+// This page's id, drawn once per load: the server's "latest wins" drops only this page's own
+// older previews, never another tab's.
+const CLIENT_ID = Array.from(crypto.getRandomValues(new Uint8Array(16)), (b) => b.toString(16).padStart(2, "0")).join("");
+
 // fetch JSON; a non-2xx answer throws its {"error"} message.
 async function api(path, body, signal) {
-  const opts = body === undefined ? { signal } : { method: "POST", body: body instanceof Blob ? body : JSON.stringify(body), signal };
+  const headers = { "X-Buoyant-Client": CLIENT_ID };
+  const opts = body === undefined ? { signal, headers } : { method: "POST", body: body instanceof Blob ? body : JSON.stringify(body), signal, headers };
   const r = await fetch(path, opts);
   let j;
   try {

@@ -7,7 +7,7 @@ mod ui_common;
 use std::time::Duration;
 
 use serde_json::Value;
-use ui_common::{Server, bin, data};
+use ui_common::{KillOnDrop, Server, bin, data};
 
 /// Run the CLI with `args` and parse its JSON stdout.
 fn cli_json(args: &[&str]) -> Value {
@@ -162,6 +162,13 @@ fn bad_requests_are_4xx_with_a_message_and_the_server_goes_on() {
             r#"{"up": [0, 0, 0], "waterline_pct": 40}"#,
             400,
             "no direction",
+        ),
+        // A bad value whose text says "no design" is still a bad value, not an infeasible one.
+        (
+            "/api/feasibility",
+            r#"{"waterline_pct": 40, "material": "no design"}"#,
+            400,
+            "no profile named 'no design'",
         ),
         ("/api/make", "{}", 409, "run Design first"),
         ("/api/send", r#"{"sheet": 1}"#, 409, "run Make first"),
@@ -411,6 +418,93 @@ fn the_latest_preview_is_always_answered_and_each_answer_is_its_own() {
 }
 
 #[test]
+fn two_pages_dragging_at_once_each_get_their_latest_answered() {
+    let (_dir, s, _) = spot_server();
+    let s = std::sync::Arc::new(s);
+    // Two tabs dragging at once, their requests interleaved 40 ms apart (a0, b0, a1, b1, ...):
+    // each tab's older requests may give way to its newer ones, never to the other tab's.
+    let n = 3;
+    let answers: Vec<(usize, usize, u16, Value)> = std::thread::scope(|scope| {
+        let hs: Vec<_> = (0..2 * n)
+            .map(|k| {
+                let s = s.clone();
+                let (tab, i) = (k % 2, k / 2);
+                scope.spawn(move || {
+                    std::thread::sleep(Duration::from_millis(40 * k as u64));
+                    let up = if tab == 0 {
+                        "[1, {d}, 0]"
+                    } else {
+                        "[0, 1, {d}]"
+                    };
+                    let up = up.replace("{d}", &(0.02 * i as f64).to_string());
+                    let pct = 30 + 10 * tab + i;
+                    let body =
+                        format!(r#"{{"up": {up}, "height_mm": 100, "waterline_pct": {pct}}}"#);
+                    let a = s.post_as(["tab-a", "tab-b"][tab], "/api/feasibility", &body);
+                    (tab, i, a.status, a.json())
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (tab, i, status, v) in &answers {
+        match status {
+            200 => assert_eq!(
+                v["waterline_pct"].as_f64().unwrap().round(),
+                (30 + 10 * tab + i) as f64,
+                "tab {tab} request {i}: {v}"
+            ),
+            409 => assert!(i + 1 < n, "tab {tab}'s latest was superseded: {v}"),
+            _ => panic!("tab {tab} request {i}: {status}: {v}"),
+        }
+    }
+    // A client id is a short plain word; a bad one is refused and says so.
+    let a = s.post_as("no spaces", "/api/analyze", "{}");
+    assert_eq!(a.status, 400, "{}", a.text);
+    assert!(a.text.contains("X-Buoyant-Client"), "{}", a.text);
+    alive(&s);
+}
+
+#[test]
+fn only_the_latest_finished_jobs_and_uploads_are_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = Server::start(dir.path(), &[data("cube_unit.stl").to_str().unwrap()]);
+    let cube = std::fs::read(data("cube_unit.stl")).unwrap();
+    for _ in 0..7 {
+        assert_eq!(s.post_bytes("/api/upload", &cube).status, 200);
+    }
+    let mut kept: Vec<String> = std::fs::read_dir(dir.path().join("uploads"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    let want: Vec<String> = (3..=7).map(|n| format!("upload-{n}.stl")).collect();
+    assert_eq!(kept, want, "the current upload and the 4 before it");
+    assert_eq!(s.get("/api/mesh").json()["name"], "upload-7");
+    // Jobs that fail at once (no such material): 34 of them, more than the 32 kept.
+    let body = r#"{"waterline_pct": 40, "material": "no-such-sheet"}"#;
+    let ids: Vec<Value> = (0..34)
+        .map(|_| {
+            let id = s.post("/api/design", body).json()["job"].clone();
+            assert_eq!(s.wait_job(&id, Duration::from_secs(60))["state"], "failed");
+            id
+        })
+        .collect();
+    for id in &ids[..2] {
+        let a = s.get(&format!("/api/job/{id}"));
+        assert_eq!(a.status, 404, "{}", a.text);
+        assert!(a.text.contains("forgotten"), "{}", a.text);
+        assert_eq!(s.post(&format!("/api/job/{id}/cancel"), "").status, 404);
+    }
+    for id in &ids[2..] {
+        assert_eq!(s.get(&format!("/api/job/{id}")).status, 200, "job {id}");
+    }
+    let a = s.get("/api/job/999");
+    assert_eq!(a.status, 404);
+    assert!(a.text.contains("no job 999"), "{}", a.text);
+}
+
+#[test]
 fn design_make_and_send_run_as_jobs() {
     let (dir, s, spot) = spot_server();
     let spot = spot.as_str();
@@ -508,20 +602,23 @@ fn design_make_and_send_run_as_jobs() {
     alive(&s);
 }
 
-/// `buoyant ui ARGS --port 0 --out DIR` with stdout and stderr piped, and its first line.
-fn spawn_ui(args: &[&str], dir: &std::path::Path) -> (std::process::Child, String) {
-    let mut child = bin()
-        .arg("ui")
-        .args(args)
-        .args(["--port", "0", "--out"])
-        .arg(dir)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+/// `buoyant ui ARGS --port 0 --out DIR` with stdout and stderr piped, and its first line; the
+/// child is guarded from the start, so a failed check anywhere after kills it.
+fn spawn_ui(args: &[&str], dir: &std::path::Path) -> (KillOnDrop, String) {
+    let mut child = KillOnDrop(
+        bin()
+            .arg("ui")
+            .args(args)
+            .args(["--port", "0", "--out"])
+            .arg(dir)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     let mut first = String::new();
     std::io::BufRead::read_line(
-        &mut std::io::BufReader::new(child.stdout.as_mut().unwrap()),
+        &mut std::io::BufReader::new(child.0.stdout.as_mut().unwrap()),
         &mut first,
     )
     .unwrap();
@@ -536,14 +633,15 @@ fn ctrl_c_stops_the_server_cleanly() {
         first.starts_with("buoyant ui: http://127.0.0.1:"),
         "{first}"
     );
-    let pid = child.id().to_string();
+    let pid = child.0.id().to_string();
     assert!(
         bin_kill(&pid),
         "could not send SIGINT to the server (pid {pid})"
     );
     let t = std::time::Instant::now();
     loop {
-        if let Some(st) = child.try_wait().unwrap() {
+        // Once reaped here, the guard's kill on drop is a no-op (the handle knows it exited).
+        if let Some(st) = child.0.try_wait().unwrap() {
             assert!(st.success(), "exit status {st}");
             break;
         }
@@ -556,10 +654,10 @@ fn ctrl_c_stops_the_server_cleanly() {
 fn listening_beyond_loopback_warns() {
     let dir = tempfile::tempdir().unwrap();
     let (mut child, first) = spawn_ui(&["--listen", "0.0.0.0"], dir.path());
-    let _ = child.kill();
-    let out = child.wait_with_output().unwrap();
+    let _ = child.0.kill();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.0.stderr.take().unwrap(), &mut err).unwrap();
     assert!(first.starts_with("buoyant ui: http://0.0.0.0:"), "{first}");
-    let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("warning: --listen 0.0.0.0 is not loopback"),
         "{err}"

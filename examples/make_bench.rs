@@ -172,7 +172,7 @@ fn cut_out_candidates(dir: &Path, spacing_mm: f64, utilisation: &[f64]) -> (usiz
                     .sum::<f64>()
         })
         .sum();
-    let usable_mm2 = net / utilisation.iter().sum::<f64>();
+    let usable_mm2 = net / utilisation.iter().sum::<f64>().max(f64::MIN_POSITIVE);
     let dims = |r: &[[f64; 2]]| {
         let b = ring_bbox(r);
         (b[2] - b[0], b[3] - b[1])

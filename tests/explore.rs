@@ -383,3 +383,73 @@ fn a_loading_that_refuses_the_pose_is_a_reason_not_the_end_of_the_sweep() {
     );
     assert!(!w["cast"].as_bool().unwrap());
 }
+
+#[test]
+fn bolt_verdicts_do_not_depend_on_the_thread_count_where_the_mounting_grid_moves() {
+    // Spot at 1,000 cm3 upright on its back: the mounting grid's best offset ties between
+    // placements and moves with the centre of buoyancy along the sweep, and the grid's bound
+    // ("at most ... g with a bolt at every position") differs between them.
+    let dir = tempfile::tempdir().unwrap();
+    let spot = data("spot.stl");
+    let scale = "111.66224379787263";
+    let sweep = |threads: &str| {
+        let o = common::bin()
+            .args([
+                "explore",
+                spot.to_str().unwrap(),
+                "--up",
+                "0,1,0",
+                "--scale",
+                scale,
+                "--waterlines",
+                "60..80/5",
+                "--json",
+                "--out",
+                dir.path().join(format!("t{threads}")).to_str().unwrap(),
+            ])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        let mut r = json(&o);
+        r.as_object_mut().unwrap().remove("wall_ms");
+        r
+    };
+    let one = sweep("1");
+    assert_eq!(one, sweep("2"), "1 and 2 threads");
+    // And what the sweep says at 70 % is what design with bolts at the sweep's bolt pixel says.
+    let w = &one["waterlines"][2];
+    assert_eq!(w["waterline_pct"], 70.0);
+    let said = w["reasons"]["bolts"].as_str().unwrap();
+    assert_eq!(w["reasons"]["codes"][1], "too_light", "{said}");
+    let at_most = said
+        .split("at most ")
+        .nth(1)
+        .unwrap()
+        .split(" g")
+        .next()
+        .unwrap();
+    let bolt_px = one["bolt_pixel_mm"].to_string();
+    let o = run(&[
+        "design",
+        spot.to_str().unwrap(),
+        "--up",
+        "0,1,0",
+        "--scale",
+        scale,
+        "--waterline",
+        "70%",
+        "--load",
+        "bolts",
+        "--pixel",
+        &bolt_px,
+        "--no-verify",
+        "--out",
+        dir.path().join("design").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        err(&o).contains(&format!("at most {at_most} g")),
+        "explore: {said}\ndesign: {}",
+        err(&o)
+    );
+}

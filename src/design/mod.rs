@@ -136,8 +136,9 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     design_cancellable(path, opts, timings, &load::never)
 }
 
-/// [`design`], polling `cancel` between stages and solves: once it turns true the design stops
-/// with [`Error::Cancelled`] and writes nothing.
+/// [`design`], polling `cancel` before the plan, before each loading `auto` tries, per casting
+/// mold iteration and after the plan: a poll that sees it true stops the design with
+/// [`Error::Cancelled`] before anything is written.
 pub fn design_cancellable(
     path: &Path,
     opts: &DesignOptions,

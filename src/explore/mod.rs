@@ -10,8 +10,9 @@ pub mod chart;
 pub mod orient;
 pub mod rank;
 
+use std::collections::HashMap;
 use std::path::Path;
-use std::sync::OnceLock;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -25,7 +26,7 @@ use crate::design::{DesignOptions, plan_kind};
 use crate::mesh::LoadedMesh;
 use crate::physics::lp::Infeasible;
 use crate::physics::report::{Process, explain};
-use crate::profiles::Catalog;
+use crate::profiles::{BoltType, Catalog};
 use crate::util::timings::Timings;
 use crate::{Error, Result};
 
@@ -215,16 +216,22 @@ pub struct ExploreReport {
     pub wall_ms: f64,
 }
 
+/// What bolts can do on one placement of the mounting grid.
+struct BoltEntry {
+    /// Where bolts can go, or why none fits.
+    candidates: std::result::Result<BoltCandidates, Infeasible>,
+    /// The heaviest bolts can make the object (g); `None` when the bound LP failed.
+    heaviest_g: Option<f64>,
+}
+
 /// One pose, prepared: ask it any waterline.
 pub struct Explorer {
     prep: Prepared,
     /// Pixels for the bolt strategy, when finer than the sweep's.
     bolt_grid: Option<FillGrid>,
-    /// Where bolts can go, built at the first waterline that needs bolts (the same for all).
-    bolt_candidates: OnceLock<std::result::Result<BoltCandidates, Infeasible>>,
-    /// The heaviest bolts can make it (g), computed once at mid-height so that it is the same
-    /// whichever waterline asks first; `None` when the bound LP failed.
-    bolt_heaviest_g: OnceLock<Option<f64>>,
+    /// Where bolts can go, per offset of the mounting grid (the offset moves with the waterline
+    /// on ties; what it holds does not), built when a waterline first needs it.
+    bolt_candidates: Mutex<HashMap<(i32, i32), Arc<BoltEntry>>>,
     opts: DesignOptions,
     catalog: Catalog,
     prepare_ms: f64,
@@ -267,8 +274,7 @@ impl Explorer {
         Ok(Explorer {
             prep,
             bolt_grid,
-            bolt_candidates: OnceLock::new(),
-            bolt_heaviest_g: OnceLock::new(),
+            bolt_candidates: Mutex::default(),
             opts: opts.design.clone(),
             catalog,
             prepare_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -336,17 +342,26 @@ impl Explorer {
         ))
     }
 
-    /// `plan_kind(ctx, Bolts)`, from the candidates built once for this pose.
-    fn bolt_plan(&self, ctx: &DesignContext) -> Result<std::result::Result<Plan, Infeasible>> {
-        let bolt = self.catalog.bolt(&self.opts.bolt)?;
-        let c = match self
-            .bolt_candidates
-            .get_or_init(|| bolts::candidates(ctx, &bolt))
-        {
-            Ok(c) => c,
-            Err(why) => return Ok(Err(why.clone())),
+    /// The candidates and mass bound of the mounting grid at `offset`, from the cache or built
+    /// now. Both depend on the offset, not on the waterline asking (the bound is solved at
+    /// mid-height), so the first waterline to build an entry does not change what it holds.
+    fn bolt_entry(
+        &self,
+        ctx: &DesignContext,
+        bolt: &BoltType,
+        offset: (i32, i32),
+    ) -> Arc<BoltEntry> {
+        let lock = || {
+            self.bolt_candidates
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
         };
-        let heaviest = *self.bolt_heaviest_g.get_or_init(|| {
+        if let Some(e) = lock().get(&offset) {
+            return e.clone();
+        }
+        // Built outside the lock (an LP): a second thread may build the same entry meanwhile.
+        let candidates = bolts::candidates_at(ctx, bolt, offset);
+        let heaviest_g = candidates.as_ref().ok().and_then(|c| {
             let (_, mid) = self.prep.target_at(0.5 * self.posed_height_mm()).ok()?;
             bolts::heaviest_g(
                 &DesignContext {
@@ -357,9 +372,28 @@ impl Explorer {
             )
             .ok()
         });
+        let e = Arc::new(BoltEntry {
+            candidates,
+            heaviest_g,
+        });
+        lock().entry(offset).or_insert(e).clone()
+    }
+
+    /// `plan_kind(ctx, Bolts)`, from the candidates built once per grid offset for this pose.
+    fn bolt_plan(&self, ctx: &DesignContext) -> Result<std::result::Result<Plan, Infeasible>> {
+        let bolt = self.catalog.bolt(&self.opts.bolt)?;
+        let offset = match bolts::grid_offset(ctx, &bolt) {
+            Ok(o) => o,
+            Err(why) => return Ok(Err(why)),
+        };
+        let entry = self.bolt_entry(ctx, &bolt, offset);
+        let c = match &entry.candidates {
+            Ok(c) => c,
+            Err(why) => return Ok(Err(why.clone())),
+        };
         // Too light for every choice of bolts: the verdict the LP would reach, without its two
         // solves (a margin keeps borderline targets for the LP itself).
-        if let Some(h) = heaviest
+        if let Some(h) = entry.heaviest_g
             && ctx.target.mass_g > h * (1.0 + 1e-6)
         {
             return Ok(Err(Infeasible::TooLight {

@@ -124,9 +124,9 @@ pub fn plan(ctx: &DesignContext, bolt: &BoltType) -> Result<std::result::Result<
     }
 }
 
-/// Where bolts of one type can go in one stack: the cell grid and every candidate with its net
-/// mass. It depends on the pixels and layers only, not on the target, so a waterline sweep
-/// builds it once per pose.
+/// Where bolts of one type can go in one stack on one placement of the mounting grid: the cell
+/// grid and every candidate with its net mass. Given the grid's offset it depends on the pixels
+/// and layers only, not on the target, so a waterline sweep builds it once per offset.
 #[derive(Debug, Clone)]
 pub struct BoltCandidates {
     g: BoltGeometry,
@@ -138,7 +138,27 @@ pub fn candidates(
     ctx: &DesignContext,
     bolt: &BoltType,
 ) -> std::result::Result<BoltCandidates, Infeasible> {
+    candidates_at(ctx, bolt, grid_offset(ctx, bolt)?)
+}
+
+/// Where the mounting grid goes (pixels, each axis in `0..n`): the offset with the most
+/// candidates, ties to the one centred nearest the target's centre of buoyancy (so it may move
+/// with the waterline); or why no bolt fits the stack.
+pub fn grid_offset(
+    ctx: &DesignContext,
+    bolt: &BoltType,
+) -> std::result::Result<(i32, i32), Infeasible> {
     let g = BoltGeometry::new(bolt, ctx.thickness_mm, ctx.grid.pixel_mm());
+    spans_stack(ctx, bolt, &g)?;
+    Ok(best_offset(ctx, &g))
+}
+
+/// `NoRoom` when the bolt spans more layers than the stack has.
+fn spans_stack(
+    ctx: &DesignContext,
+    bolt: &BoltType,
+    g: &BoltGeometry,
+) -> std::result::Result<(), Infeasible> {
     let nl = ctx.slices.len();
     if g.k > nl {
         return Err(Infeasible::NoRoom {
@@ -150,9 +170,20 @@ pub fn candidates(
             ),
         });
     }
+    Ok(())
+}
+
+/// The [`BoltCandidates`] of `bolt` with the mounting grid at `offset` (from [`grid_offset`]).
+pub fn candidates_at(
+    ctx: &DesignContext,
+    bolt: &BoltType,
+    offset: (i32, i32),
+) -> std::result::Result<BoltCandidates, Infeasible> {
+    let mut g = BoltGeometry::new(bolt, ctx.thickness_mm, ctx.grid.pixel_mm());
+    spans_stack(ctx, bolt, &g)?;
+    g.offset = offset;
+    let nl = ctx.slices.len();
     let pixels = ctx.grid.pixels();
-    let mut g = g;
-    g.offset = best_offset(ctx, &g);
     let full = ctx.grid.pixel_mm().powi(2) * FULL_FRACTION;
     // Cells whose every pixel lies wholly inside C_j, per layer.
     let mut whole: Vec<FxHashMap<(i32, i32), i32>> = vec![FxHashMap::default(); nl];

@@ -1,5 +1,5 @@
 //! Engine shapes kept between nesting runs: importing a part or a hole into jagua-rs (offset,
-//! simplification, fail-fast poles) costs far more than the placement queries, and the strip
+//! validity checks, fail-fast poles) costs far more than the placement queries, and the strip
 //! variants, the final packing and every pass of its improvement loop meet the same shapes again.
 //!
 //! Keys are the exact inputs of the import (the `f64` bits of the ring, the spacing, the angles),

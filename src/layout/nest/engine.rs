@@ -216,7 +216,8 @@ fn prepare(
             opts.sheet.margin_mm
         )));
     }
-    let mut head = vec![idx as f64, opts.spacing_mm];
+    // The angle count first: the key stays unambiguous whatever the rotation mode.
+    let mut head = vec![idx as f64, opts.spacing_mm, angles.len() as f64];
     head.extend_from_slice(angles);
     let item = cache
         .item(cache::key(&head, outer), || {

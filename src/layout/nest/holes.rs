@@ -1,5 +1,7 @@
-//! Part-in-part: every hole of a placed part becomes a bin of its own (sheet coordinates, nest
-//! depth one more than its host's), tried smallest first before any open sheet area.
+//! Part-in-part: every hole of a placed part becomes a bin of its own (nest depth one more than
+//! its host's), tried smallest first before any open sheet area. The hole's engine container is
+//! prepared once in its host's frame (turned, not moved) and the bin shifts queries by the host's
+//! translation.
 
 use std::sync::Arc;
 

@@ -5,7 +5,8 @@
 //! left, with parts taken largest first, followed by a seeded improvement loop that reorders parts
 //! and keeps a reordering only when it uses fewer sheets (or packs the same sheets tighter).
 //!
-//! Part-in-part: every hole of a placed part becomes a container of its own (in sheet coordinates);
+//! Part-in-part: every hole of a placed part becomes a container of its own (built in the host's
+//! frame, queried with the host's translation);
 //! the holes of every sheet are tried before the open area of any sheet, so the hollowed centres
 //! of layers are filled; a part placed in a hole offers its own holes in turn (nest depth + 1).
 //!
@@ -159,7 +160,8 @@ pub struct NestOptions {
     pub time_budget: Duration,
     /// How many reorderings the improvement loop tries (0: greedy only).
     pub improve_iterations: usize,
-    /// The improvement loop stops after this many reorderings in a row that score no better.
+    /// The improvement loop stops after this many reorderings in a row that score no better
+    /// (checked per batch of two, so it may try one more).
     pub improve_patience: usize,
     /// Seed of the improvement loop's random reorderings.
     pub seed: u64,

@@ -23,6 +23,12 @@ fn design_spot(scale: &str, pct: f64, load: &str, out: &std::path::Path) -> std:
     design_spot_with(scale, pct, load, out, &[])
 }
 
+/// The mass in "... weighs at most X g ..." of a too-light-for-bolts reason.
+fn heaviest_said(reason: &str) -> &str {
+    let after = reason.split("at most ").nth(1).expect("a heaviest mass");
+    after.split(" g").next().unwrap()
+}
+
 /// [`design_spot`] with `extra` flags.
 fn design_spot_with(
     scale: &str,
@@ -170,13 +176,7 @@ fn spot_intervals_are_confirmed_by_full_designs_at_their_ends() {
         .find(|w| w["reasons"]["codes"][1] == "too_light")
         .expect("Spot on its side is too light for bolts high up");
     let said = w["reasons"]["bolts"].as_str().unwrap();
-    let at_most = said
-        .split("at most ")
-        .nth(1)
-        .unwrap()
-        .split(" g")
-        .next()
-        .unwrap();
+    let at_most = heaviest_said(said);
     let pct = w["waterline_pct"].as_f64().unwrap();
     let bolt_px = r["bolt_pixel_mm"].to_string();
     let o = design_spot_with(
@@ -421,13 +421,7 @@ fn bolt_verdicts_do_not_depend_on_the_thread_count_where_the_mounting_grid_moves
     assert_eq!(w["waterline_pct"], 70.0);
     let said = w["reasons"]["bolts"].as_str().unwrap();
     assert_eq!(w["reasons"]["codes"][1], "too_light", "{said}");
-    let at_most = said
-        .split("at most ")
-        .nth(1)
-        .unwrap()
-        .split(" g")
-        .next()
-        .unwrap();
+    let at_most = heaviest_said(said);
     let bolt_px = one["bolt_pixel_mm"].to_string();
     let o = run(&[
         "design",

@@ -136,8 +136,8 @@ pub fn design(path: &Path, opts: &DesignOptions, timings: &mut Timings) -> Resul
     design_cancellable(path, opts, timings, &load::never)
 }
 
-/// [`design`], polling `cancel` before the plan, before each loading `auto` tries, per casting
-/// mold iteration and after the plan: a poll that sees it true stops the design with
+/// [`design`], polling `cancel` before each loading it plans (`auto` tries up to three), per
+/// casting mold iteration and after the plan: a poll that sees it true stops the design with
 /// [`Error::Cancelled`] before anything is written.
 pub fn design_cancellable(
     path: &Path,
@@ -160,7 +160,6 @@ pub fn design_cancellable(
         cancel,
         ..prep.context(target)
     };
-    ctx.check_cancel()?;
     let plan = plan_load(&ctx, opts)?;
     timings.lap("LP");
     ctx.check_cancel()?;
@@ -504,7 +503,7 @@ mod tests {
         let spot = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/spot.stl");
         let dir = tempfile::tempdir().unwrap();
         let opts = heavy_request(dir.path());
-        // Uncancelled: it polls more than twice (before the plan, between loadings, after).
+        // Uncancelled: it polls more than twice (before each loading, per mold iteration, after).
         let polls = AtomicUsize::new(0);
         let count = || {
             polls.fetch_add(1, Ordering::SeqCst);

@@ -48,13 +48,7 @@ impl NestCache {
         key: Vec<u64>,
         make: impl FnOnce() -> anyhow::Result<Arc<Item>>,
     ) -> anyhow::Result<Arc<Item>> {
-        if let Some(it) = lock(&self.items).get(&key) {
-            return Ok(it.clone());
-        }
-        // Built outside the lock: another thread may build the same item meanwhile; both are equal.
-        let it = make()?;
-        lock(&self.items).insert(key, it.clone());
-        Ok(it)
+        get_or_build(&self.items, key, make)
     }
 
     /// The hole template of `key` (`None`: the hole holds nothing), built by `make` on a miss.
@@ -63,13 +57,26 @@ impl NestCache {
         key: Vec<u64>,
         make: impl FnOnce() -> Option<HoleTemplate>,
     ) -> Option<Arc<HoleTemplate>> {
-        if let Some(h) = lock(&self.holes).get(&key) {
-            return h.clone();
-        }
-        let h = make().map(Arc::new);
-        lock(&self.holes).insert(key, h.clone());
-        h
+        let built = get_or_build(&self.holes, key, || {
+            Ok::<_, std::convert::Infallible>(make().map(Arc::new))
+        });
+        built.unwrap_or_else(|never| match never {})
     }
+}
+
+/// The value of `key` in `m`, built by `make` on a miss and kept unless it failed.
+fn get_or_build<V: Clone, E>(
+    m: &Mutex<HashMap<Vec<u64>, V>>,
+    key: Vec<u64>,
+    make: impl FnOnce() -> Result<V, E>,
+) -> Result<V, E> {
+    if let Some(v) = lock(m).get(&key) {
+        return Ok(v.clone());
+    }
+    // Built outside the lock: another thread may build the same value meanwhile; both are equal.
+    let v = make()?;
+    lock(m).insert(key, v.clone());
+    Ok(v)
 }
 
 /// The map behind `m`; a panic elsewhere cannot leave a half-written entry (inserts are whole).

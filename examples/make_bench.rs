@@ -6,7 +6,10 @@
 //! With `--all`, also Spot on the 600 x 600 Sculpfun S30 Ultra class (the whole 600 x 400 sheet)
 //! and Blub at 3,700 cm3 (layers 390 mm long, Sculpfun only), each with and without part-in-part.
 //!
-//! Run: `cargo run --release --example make_bench [-- --all]`.
+//! With `--mst`, the parts are built with `--struts mst` (the whole strut tree: every layer one
+//! piece, nothing face down) instead of the default `guided`.
+//!
+//! Run: `cargo run --release --example make_bench [-- --all] [--mst]`.
 
 mod common;
 
@@ -15,6 +18,7 @@ use std::time::Instant;
 
 use buoyant::design::load::LoadKind;
 use buoyant::design::{DesignOptions, design};
+use buoyant::layout::parts::StrutMode;
 use buoyant::make::write_job;
 use buoyant::util::geom2d::{ring_bbox, ring_signed_area};
 use buoyant::util::timings::Timings;
@@ -104,8 +108,8 @@ fn cases(all: bool) -> Vec<Case> {
     v
 }
 
-/// Run `c` as `buoyant make` does and print its line.
-fn run(c: &Case) {
+/// Run `c` as `buoyant make` does (with the whole strut tree when `mst`) and print its line.
+fn run(c: &Case, mst: bool) {
     let mesh = common::mesh(c.mesh);
     let dir = tempfile::tempdir().unwrap();
     let t0 = Instant::now();
@@ -113,7 +117,10 @@ fn run(c: &Case) {
     // The CLI reads the design back from design.json before the layout.
     let d = read_design(dir.path()).unwrap();
     let t_design = t0.elapsed().as_secs_f64();
-    let lo = common::make_options(c.machine, c.time_budget_s, c.part_in_part);
+    let mut lo = common::make_options(c.machine, c.time_budget_s, c.part_in_part);
+    if mst {
+        lo.layout.parts.struts = StrutMode::Mst;
+    }
     let t1 = Instant::now();
     let s = write_job(dir.path(), &d, &lo).unwrap();
     let t_layout = t1.elapsed().as_secs_f64();
@@ -201,7 +208,8 @@ fn cut_out_candidates(dir: &Path, spacing_mm: f64, utilisation: &[f64]) -> (usiz
 
 fn main() {
     let all = std::env::args().any(|a| a == "--all");
+    let mst = std::env::args().any(|a| a == "--mst");
     for c in cases(all) {
-        run(&c);
+        run(&c, mst);
     }
 }

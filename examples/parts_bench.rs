@@ -42,7 +42,7 @@ fn main() -> anyhow::Result<()> {
         d.layers.iter().map(|l| l.parts.len()).sum::<usize>(),
         t0.elapsed().as_secs_f64() * 1e3
     );
-    for mode in [StrutMode::Mst, StrutMode::Delaunay] {
+    for mode in [StrutMode::Guided, StrutMode::Mst, StrutMode::Delaunay] {
         let po = PartsOptions {
             struts: mode,
             ..PartsOptions::default()

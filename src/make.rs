@@ -53,6 +53,9 @@ pub struct JobSummary {
     pub parts_in_holes: usize,
     /// Pieces cut.
     pub parts: usize,
+    /// Layers cut face down: engraved on their bottom face (mirrored on the sheet), glued with the
+    /// stack turned over; the stack is glued out from the layer above the last of them.
+    pub face_down_layers: Vec<usize>,
     /// Kerf applied to the cut paths (mm).
     pub kerf_mm: f64,
     /// Gap between neighbouring cut paths (mm).
@@ -236,6 +239,7 @@ pub fn write_job_with(
         utilisation: report.utilisation.clone(),
         parts_in_holes: report.parts_in_holes,
         parts: laid.pieces.len(),
+        face_down_layers: face_down_layers(&laid.pieces),
         kerf_mm: kerf,
         spacing_mm: opts.layout.parts.spacing_mm,
         tolerance_mm: opts.layout.parts.tolerance_mm,
@@ -249,9 +253,33 @@ pub fn write_job_with(
     Ok(summary)
 }
 
+/// The layers of `pieces` cut face down, ascending.
+fn face_down_layers(pieces: &[crate::layout::parts::Piece]) -> Vec<usize> {
+    let mut v: Vec<usize> = pieces
+        .iter()
+        .filter(|p| p.face_down)
+        .map(|p| p.layer)
+        .collect();
+    v.dedup();
+    v
+}
+
 impl JobSummary {
     /// Readable lines.
     pub fn render(&self) -> String {
+        let assembly = match (self.face_down_layers.first(), self.face_down_layers.last()) {
+            (Some(a), Some(b)) => format!(
+                "  {:<28} {} cut face down (engraving on their underside): glue the stack out from \
+                 layer {b} and the one above it, lined up by the strips, onto the engraved guides\n",
+                "assembly",
+                if a == b {
+                    format!("layer {a} is")
+                } else {
+                    format!("layers {a}-{b} are")
+                },
+            ),
+            _ => String::new(),
+        };
         let util: Vec<String> = self
             .utilisation
             .iter()
@@ -259,7 +287,7 @@ impl JobSummary {
             .collect();
         format!(
             "  {:<28} {} sheet(s) (lower bound {}), utilisation {}\n  {:<28} {} ({} inside cut-outs), kerf {} mm, path tolerance {} mm\n  \
-             {:<28} {:.2} m, estimated {} on {}\n",
+             {:<28} {:.2} m, estimated {} on {}\n{}",
             "sheets",
             self.sheets,
             self.sheets_lower_bound,
@@ -272,7 +300,8 @@ impl JobSummary {
             "laser path",
             self.cut_length_mm / 1000.0,
             crate::machine::gcode::format_duration(self.estimated_time_s),
-            self.machine
+            self.machine,
+            assembly
         )
     }
 }

@@ -26,27 +26,18 @@ fn three_boxes_design() -> &'static DesignFile {
             .unwrap()
             .write_stl(&stl)
             .unwrap();
-        let out = dir.path().join("d");
-        let o = common::run_here(&[
-            "design",
-            stl.to_str().unwrap(),
-            "--waterline",
-            "14",
-            "--pixel",
-            "2",
-            "--no-verify",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(
-            o.status.success(),
-            "design failed: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let d = buoyant::verify::read_design(&out).unwrap();
+        let d = common::design_of(&stl, "14", &dir.path().join("d"));
         (dir, d)
     })
     .1
+}
+
+/// The paper's struts: the whole minimum spanning tree, every layer one piece.
+fn mst_opts() -> PartsOptions {
+    PartsOptions {
+        struts: StrutMode::Mst,
+        ..PartsOptions::default()
+    }
 }
 
 /// Indices of the layers that have wood (a cap layer can be empty).
@@ -83,7 +74,7 @@ fn every_layer_is_one_piece_with_struts_at_the_nearest_points() {
         "parts per layer: {:?}",
         d.layers.iter().map(|l| l.parts.len()).collect::<Vec<_>>()
     );
-    let p = parts::build(d, &PartsOptions::default()).unwrap();
+    let p = parts::build(d, &mst_opts()).unwrap();
     assert_eq!(p.pieces.len(), wood.len(), "one piece per layer with wood");
     for (piece, &i) in p.pieces.iter().zip(&wood) {
         assert_eq!(piece.layer, i);
@@ -147,7 +138,7 @@ fn leftmost_in_strip_frame(d: &DesignFile, strip: &parts::StripInfo) -> f64 {
 #[test]
 fn the_strip_is_at_the_same_place_on_every_layer_and_labels_sit_on_strip_or_glued_wood() {
     let d = three_boxes_design();
-    let p = parts::build(d, &PartsOptions::default()).unwrap();
+    let p = parts::build(d, &mst_opts()).unwrap();
     let s = p.strip;
     assert_eq!(s.width_mm, 8.0);
     assert!(s.quarter_turns < 4);
@@ -157,7 +148,7 @@ fn the_strip_is_at_the_same_place_on_every_layer_and_labels_sit_on_strip_or_glue
         d,
         &PartsOptions {
             glue_guide: false,
-            ..PartsOptions::default()
+            ..mst_opts()
         },
     )
     .unwrap();
@@ -321,12 +312,12 @@ fn the_strip_side_is_chosen_so_every_piece_fits_the_sheet() {
 #[test]
 fn glue_guides_lie_on_wood_and_only_below_another_layer() {
     let d = three_boxes_design();
-    let p = parts::build(d, &PartsOptions::default()).unwrap();
+    let p = parts::build(d, &mst_opts()).unwrap();
     let labels_only = parts::build(
         d,
         &PartsOptions {
             glue_guide: false,
-            ..PartsOptions::default()
+            ..mst_opts()
         },
     )
     .unwrap();
@@ -355,7 +346,7 @@ fn glue_guides_lie_on_wood_and_only_below_another_layer() {
     }
     let off = PartsOptions {
         glue_guide: false,
-        ..PartsOptions::default()
+        ..mst_opts()
     };
     let q = parts::build(d, &off).unwrap();
     let strokes = |p: &parts::Parts| p.pieces.iter().map(|x| x.engrave.len()).sum::<usize>();
@@ -365,7 +356,7 @@ fn glue_guides_lie_on_wood_and_only_below_another_layer() {
 #[test]
 fn dropping_an_mst_strut_splits_the_layer_and_unknown_struts_are_named() {
     let d = three_boxes_design();
-    let base = parts::build(d, &PartsOptions::default()).unwrap();
+    let base = parts::build(d, &mst_opts()).unwrap();
     let s = base.struts.iter().find(|s| s.layer == 4).unwrap().clone();
     let drop = DropStrut {
         layer: 4,
@@ -374,7 +365,7 @@ fn dropping_an_mst_strut_splits_the_layer_and_unknown_struts_are_named() {
     };
     let opts = PartsOptions {
         drop_struts: vec![drop],
-        ..PartsOptions::default()
+        ..mst_opts()
     };
     let p = parts::build(d, &opts).unwrap();
     let ids: Vec<&str> = p
@@ -406,7 +397,7 @@ fn dropping_an_mst_strut_splits_the_layer_and_unknown_struts_are_named() {
             a: missing.0,
             b: missing.1,
         }],
-        ..PartsOptions::default()
+        ..mst_opts()
     };
     let e = parts::build(d, &bad).unwrap_err().to_string();
     let name = format!(
@@ -417,7 +408,7 @@ fn dropping_an_mst_strut_splits_the_layer_and_unknown_struts_are_named() {
     assert!(e.contains(&name), "{e}");
     let far = PartsOptions {
         drop_struts: vec!["999:A-B".parse().unwrap()],
-        ..PartsOptions::default()
+        ..mst_opts()
     };
     let e = parts::build(d, &far).unwrap_err().to_string();
     assert!(e.contains("999:A-B"), "{e}");
@@ -480,7 +471,7 @@ fn kerf_grows_outlines_and_shrinks_holes_by_half_the_kerf() {
     let k = 0.3;
     let opts = PartsOptions {
         kerf_mm: k,
-        ..PartsOptions::default()
+        ..mst_opts()
     };
     let p = parts::build(d, &opts).unwrap();
     let mut holes_seen = 0;
@@ -523,7 +514,7 @@ fn kerf_grows_outlines_and_shrinks_holes_by_half_the_kerf() {
     let zero = PartsOptions {
         kerf_mm: 0.0,
         tolerance_mm: 0.0,
-        ..PartsOptions::default()
+        ..mst_opts()
     };
     let z = parts::build(d, &zero).unwrap();
     assert!(z.pieces.iter().all(|x| x.cut == x.outline));
@@ -542,7 +533,7 @@ fn a_layer_the_band_misses_gets_a_strut_from_the_strip() {
     for part in &mut d.layers[top].parts {
         *part = part.transformed(0.0, [400.0, 400.0]);
     }
-    let p = parts::build(&d, &PartsOptions::default()).unwrap();
+    let p = parts::build(&d, &mst_opts()).unwrap();
     let st = p.strip;
     let s = p
         .struts
@@ -608,4 +599,55 @@ fn the_same_design_gives_the_same_parts() {
     let f = out_dir().join("parts-determinism.json");
     buoyant::util::fsutil::write_atomic(&f, sa.as_bytes()).unwrap();
     assert_eq!(std::fs::read_to_string(&f).unwrap(), sb);
+}
+
+#[test]
+fn guided_parts_flush_with_a_neighbour_are_cut_loose_and_held_ones_keep_their_struts() {
+    let d = three_boxes_design();
+    let wood = wood_layers(d);
+    let p = parts::build(d, &PartsOptions::default()).unwrap();
+    let s = p.strip;
+    let on_strip = s.to_layer_frame([s.u_reg_mm + 1.0, s.v0_mm + 0.5 * s.width_mm]);
+    let mut loose_layers = 0;
+    for &i in &wood {
+        let mine: Vec<_> = p.pieces.iter().filter(|x| x.layer == i).collect();
+        // Exactly one piece of the layer carries the strip; the others are loose boxes.
+        assert_eq!(
+            mine.iter().filter(|x| x.outline.contains(on_strip)).count(),
+            1,
+            "layer {i}"
+        );
+        let struts = p
+            .struts
+            .iter()
+            .filter(|x| x.layer == i && x.kind == StrutKind::Parts)
+            .count();
+        // A tree over three boxes: every strut kept joins one more box to the strip's piece.
+        assert_eq!(mine.len() + struts, 3, "layer {i}");
+        loose_layers += usize::from(mine.len() == 3);
+    }
+    // The boxes line up flush from layer to layer: most layers come apart.
+    assert!(
+        2 * loose_layers > wood.len(),
+        "{loose_layers} of {} layers loose",
+        wood.len()
+    );
+    // Face-down layers are the bottom run of the stack, below the pivot.
+    let mut down: Vec<usize> = p
+        .pieces
+        .iter()
+        .filter(|x| x.face_down)
+        .map(|x| x.layer)
+        .collect();
+    down.dedup();
+    assert_eq!(down, wood[..down.len()], "{down:?}");
+    // Without glue guides there is nothing to place a part on: the whole tree again.
+    let no_guides = PartsOptions {
+        glue_guide: false,
+        ..PartsOptions::default()
+    };
+    let q = parts::build(d, &no_guides).unwrap();
+    assert_eq!(q.pieces.len(), wood.len());
+    assert!(q.pieces.iter().all(|x| !x.face_down));
+    assert_eq!("guided".parse::<StrutMode>().unwrap(), StrutMode::Guided);
 }

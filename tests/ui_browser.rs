@@ -397,6 +397,11 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
             .contains(&format!("{sheets} sheet(s)")),
         "{summary}"
     );
+    // Spot on its side widens upward below its middle: the page says which layers are face down.
+    assert!(
+        summary.as_str().unwrap().contains("cut face down"),
+        "{summary}"
+    );
     b.js("document.getElementById('sheets').scrollIntoView()");
     b.screenshot(&shots, "5-make.png");
     b.js("document.getElementById('send-speedup').value = 1000; document.getElementById('send-btn').click()");

@@ -360,8 +360,12 @@ pub(crate) struct LayoutArgs {
     /// Machine profile (see `buoyant machines`): bed size, kerf, laser class.
     #[arg(long, default_value = "generic-grbl-diode")]
     pub(crate) machine: String,
-    /// Struts joining the disconnected parts of a layer: mst (minimum spanning tree) or delaunay.
-    #[arg(long, default_value = "mst")]
+    /// Struts joining the disconnected parts of a layer: guided (the minimum spanning tree without
+    /// its branches to parts that sit on the glue guide of the layer they are glued to: those are
+    /// cut as pieces of their own, and the layers below a pivot are cut face down; needs glue
+    /// guides), mst (the whole minimum spanning tree: every layer one piece) or delaunay (every
+    /// triangulation edge).
+    #[arg(long, default_value = "guided")]
     pub(crate) struts: String,
     /// Width of the struts (mm).
     #[arg(long, allow_negative_numbers = true, default_value_t = 4.0)]
@@ -383,7 +387,7 @@ pub(crate) struct LayoutArgs {
     /// Height of the engraved labels (mm).
     #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
     pub(crate) label_height: f64,
-    /// Do not engrave the outline of the next layer as a glue guide.
+    /// Do not engrave the outline of the next layer as a glue guide (then no part is cut loose).
     #[arg(long)]
     pub(crate) no_glue_guide: bool,
     /// Rotations on the sheet: quarter (0/90/180/270), free:STEP (degrees) or locked (grain lock).

@@ -60,7 +60,7 @@ fn nest_parts_of(pieces: &[Piece]) -> Vec<NestPart> {
         .map(|p| NestPart {
             id: p.id.clone(),
             group: p.layer,
-            polygon: p.cut.clone(),
+            polygon: p.sheet_cut(),
         })
         .collect()
 }

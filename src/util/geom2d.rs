@@ -438,20 +438,35 @@ pub const ROUND_JOIN_STEP_RAD: f64 = std::f64::consts::PI / 64.0;
 /// The offset is built with i_overlay's float construction math (its integer mode keeps only
 /// ~14 bits of edge direction); results are deterministic on one platform.
 pub fn inset(grid: &Grid, mp: &[Polygon], distance_mm: f64) -> MultiPolygon {
-    use i_overlay::mesh::float::outline::offset::OutlineOffset;
-    use i_overlay::mesh::float::style::{LineJoin, OutlineStyle};
     if mp.is_empty() || distance_mm <= 0.0 {
         return mp.to_vec();
     }
+    let d = distance_mm / (0.5 * ROUND_JOIN_STEP_RAD).cos() + 4.0 * grid.resolution_mm();
+    offset(grid, mp, -d)
+}
+
+/// `mp` grown by `distance_mm` (outer rings out, holes in) with round joins, on `grid`; `mp`
+/// itself for a distance of 0 or less. Float construction math, as [`inset`].
+pub fn grow(grid: &Grid, mp: &[Polygon], distance_mm: f64) -> MultiPolygon {
+    if mp.is_empty() || distance_mm <= 0.0 {
+        return mp.to_vec();
+    }
+    offset(grid, mp, distance_mm)
+}
+
+/// i_overlay's outline offset of `mp` by `d` mm (negative: inward) with round joins of step
+/// [`ROUND_JOIN_STEP_RAD`], snapped back onto `grid`.
+fn offset(grid: &Grid, mp: &[Polygon], d: f64) -> MultiPolygon {
+    use i_overlay::mesh::float::outline::offset::OutlineOffset;
+    use i_overlay::mesh::float::style::{LineJoin, OutlineStyle};
     let contours: Vec<Vec<[f64; 2]>> = rings(mp)
         .into_iter()
         .filter(|r| r.len() >= 3)
         .map(<[_]>::to_vec)
         .collect();
-    let d = distance_mm / (0.5 * ROUND_JOIN_STEP_RAD).cos() + 4.0 * grid.resolution_mm();
     // Float construction math: the integer mode's fast normalisation keeps only ~14 bits of
     // direction, which moves offset edges by up to ~3e-4 of the distance.
-    let style = OutlineStyle::new(-d)
+    let style = OutlineStyle::new(d)
         .line_join(LineJoin::Round(ROUND_JOIN_STEP_RAD))
         .math(i_overlay::mesh::math::MathMode::Float);
     let shapes = contours.outline(&style);

@@ -188,3 +188,21 @@ pub fn json(o: &Output) -> serde_json::Value {
     assert!(o.status.success(), "failed: {}", err(o));
     serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
 }
+
+/// Designs `stl` with the real binary into `out` (2 mm pixels, no verify) at `waterline`, and reads
+/// the design back.
+pub fn design_of(stl: &Path, waterline: &str, out: &Path) -> buoyant::design::DesignFile {
+    let o = run_here(&[
+        "design",
+        stl.to_str().unwrap(),
+        "--waterline",
+        waterline,
+        "--pixel",
+        "2",
+        "--no-verify",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "design failed: {}", err(&o));
+    buoyant::verify::read_design(out).unwrap()
+}

@@ -51,6 +51,7 @@ impl<'a> Nester<'a> {
             usable,
             group_rank,
             min_part_area_mm2,
+            memo: Default::default(),
         })
     }
 
@@ -59,6 +60,7 @@ impl<'a> Nester<'a> {
         Nester {
             prepared: self.prepared.clone(),
             group_rank: self.group_rank.clone(),
+            memo: self.memo.clone(),
             ..*self
         }
     }

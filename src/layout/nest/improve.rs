@@ -1,6 +1,7 @@
 //! The improvement loop: seeded reorderings of the parts, each packed greedily and kept only when
 //! it uses fewer sheets (or packs the same sheets tighter), within an iteration and time budget.
 
+use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
@@ -12,19 +13,21 @@ use crate::layout::nest::{NestOrder, Nester, Outcome, SheetState};
 /// Reorderings packed at once by the improvement loop.
 const BATCH: usize = 2;
 
-/// Greedy passes of `orders` (at most [`BATCH`]), on the forks side by side.
+/// Greedy passes of `orders` (at most [`BATCH`]), on the forks side by side; a pass that needs
+/// more sheets than `cap` is given up (`None`): it could not score better.
 fn pack_batch(
     forks: &mut [Nester<'_>; BATCH],
     orders: &[Vec<usize>],
     n_interleave: usize,
-) -> Result<Vec<Vec<SheetState>>> {
+    cap: &AtomicUsize,
+) -> Result<Vec<Option<Vec<SheetState>>>> {
     let [a, b] = forks;
     match orders {
-        [one] => Ok(vec![a.greedy(one, n_interleave)?]),
+        [one] => Ok(vec![a.greedy_capped(one, n_interleave, Some(cap))?]),
         [o1, o2] => {
             let (r1, r2) = rayon::join(
-                move || a.greedy(o1, n_interleave),
-                move || b.greedy(o2, n_interleave),
+                move || a.greedy_capped(o1, n_interleave, Some(cap)),
+                move || b.greedy_capped(o2, n_interleave, Some(cap)),
             );
             Ok(vec![r1?, r2?])
         }
@@ -107,8 +110,15 @@ impl Nester<'_> {
                 .map(|j| self.perturb(&best_order, &best, iterations + j == 0, &mut rng))
                 .collect();
             iterations += k;
-            let cands = pack_batch(&mut forks, &orders, n_interleave)?;
+            // The cap is the best's sheet count when the batch starts, so what a pass is given up
+            // on does not depend on which pass of the batch finishes first.
+            let cap = AtomicUsize::new(best.len());
+            let cands = pack_batch(&mut forks, &orders, n_interleave, &cap)?;
             for (order, cand) in orders.into_iter().zip(cands) {
+                let Some(cand) = cand else {
+                    stale += 1;
+                    continue;
+                };
                 let s = self.score(&cand);
                 if s < best_score {
                     best_score = s;

@@ -403,6 +403,22 @@ struct Bin {
     inscribed_mm: f64,
 }
 
+/// A sheet's placements in order, exactly (part, then the bits of the rotation and translation):
+/// with a bin's index, all that a position search in that bin depends on.
+type History = Vec<(usize, u64, u64, u64)>;
+
+/// A position search's key: the sheet's history, the bin, the part.
+type SearchKey = (History, usize, usize);
+
+/// A position search's result: the rotation (degrees) and translation (mm), or none found.
+type Found = Option<(f64, [f64; 2])>;
+
+/// Position searches already run and their results. The greedy passes of the improvement loop
+/// repeat the best order's start, so most of their searches (nearly all of them the scans that
+/// find nothing on a full sheet) are ones an earlier pass ran on the very same bin state.
+#[derive(Default)]
+struct SearchMemo(std::sync::Mutex<std::collections::HashMap<SearchKey, Found>>);
+
 /// One sheet being filled: its bins and the placements so far.
 struct SheetState {
     /// bins[0] is the sheet itself; the rest are holes, in creation order.
@@ -424,6 +440,8 @@ struct Nester<'a> {
     /// Rank of each part's group among the distinct groups (for interleaving).
     group_rank: Vec<usize>,
     min_part_area_mm2: f64,
+    /// Searches run by this nester and its forks (same parts, same options).
+    memo: Arc<SearchMemo>,
 }
 
 /// What the search ends with: the best sheets found and how the improvement loop went.
@@ -625,6 +643,35 @@ mod tests {
         // And with them, too.
         let again = nest_reporting(&parts, &o, &cache, &|_| {}).unwrap();
         assert_eq!(again.sheets, l.sheets);
+    }
+
+    #[test]
+    fn remembered_searches_give_the_passes_a_fresh_nester_gives() {
+        let seed = 11;
+        println!("seed {seed}");
+        let parts = demo_parts(24, seed);
+        let o = NestOptions::new(SheetSize {
+            width_mm: 300.0,
+            height_mm: 300.0,
+            margin_mm: 5.0,
+        });
+        let cache = NestCache::default();
+        let placements = |s: Vec<SheetState>| -> Vec<Vec<Placement>> {
+            s.into_iter().map(|s| s.placements).collect()
+        };
+        let a: Vec<usize> = (0..parts.len()).collect();
+        let b: Vec<usize> = a.iter().rev().copied().collect();
+        let fresh = Nester::new(&parts, &o, &cache).unwrap();
+        let want = placements(fresh.greedy(&a, 0).unwrap());
+        // Another order first, on the same nester and on a fork sharing its memo.
+        let warm = Nester::new(&parts, &o, &cache).unwrap();
+        warm.fork().greedy(&b, 0).unwrap();
+        assert_eq!(placements(warm.greedy(&a, 0).unwrap()), want);
+        // Run again, every search is remembered: nothing new is stored, the result is the same.
+        let n = warm.memo.0.lock().unwrap().len();
+        assert!(n > 0);
+        assert_eq!(placements(warm.greedy(&a, 0).unwrap()), want);
+        assert_eq!(warm.memo.0.lock().unwrap().len(), n);
     }
 
     #[test]

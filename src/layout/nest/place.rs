@@ -3,7 +3,9 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crate::layout::nest::{Bin, ENGINE_SIMPLIFY_MM, Nester, Placement, SheetState, slack_mm};
+use crate::layout::nest::{
+    Bin, ENGINE_SIMPLIFY_MM, Found, Nester, Placement, SearchKey, SearchMemo, SheetState, slack_mm,
+};
 use crate::{Error, Result};
 
 /// Which bins of a sheet a placement tries.
@@ -13,6 +15,20 @@ enum Where {
     Holes,
     /// The sheet's open area.
     Open,
+}
+
+impl SearchMemo {
+    /// The result of the search `key`: remembered, or run by `search` and remembered.
+    fn search(&self, key: &SearchKey, search: impl FnOnce() -> Found) -> Found {
+        // A poisoned lock only means another pass panicked; the map itself is still whole.
+        let lock = || self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(r) = lock().get(key) {
+            return *r;
+        }
+        let r = search();
+        lock().insert(key.clone(), r);
+        r
+    }
 }
 
 impl Nester<'_> {
@@ -100,6 +116,20 @@ impl Nester<'_> {
         } else {
             vec![0]
         };
+        let history = sheet
+            .placements
+            .iter()
+            .map(|p| {
+                let t = p.translation_mm;
+                (
+                    p.part,
+                    p.rotation_deg.to_bits(),
+                    t[0].to_bits(),
+                    t[1].to_bits(),
+                )
+            })
+            .collect();
+        let mut key = (history, 0, part);
         for b in bin_order {
             let bin = &sheet.bins[b];
             // The engine's inscribed circles are approximations: a 2% tolerance keeps the
@@ -108,7 +138,8 @@ impl Nester<'_> {
             {
                 continue;
             }
-            if let Some((rot, t)) = self.find_position(&sheet.bins[b], part) {
+            key.1 = b;
+            if let Some((rot, t)) = self.memo.search(&key, || self.find_position(bin, part)) {
                 let bin = &mut sheet.bins[b];
                 let dt = self.engine_pose(bin, part, rot, t);
                 bin.layout.place_item(&prep.item, dt);

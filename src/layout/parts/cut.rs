@@ -78,6 +78,7 @@ impl Builder<'_> {
             cut: cut.transformed(back, [0.0, 0.0]),
             score: lines_back(score),
             engrave: lines_back(engrave),
+            face_down: self.face_down(li),
         })
     }
 }

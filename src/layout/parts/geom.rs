@@ -185,6 +185,23 @@ pub(super) fn clip_rings_inside(
         .collect()
 }
 
+/// `p` mirrored across the y axis (x -> -x), its rings reversed so they keep their orientation.
+pub(super) fn mirror_x(p: &Polygon) -> Polygon {
+    let ring = |r: &Ring| -> Ring { r.iter().rev().map(|q| [-q[0], q[1]]).collect() };
+    Polygon {
+        outer: ring(&p.outer),
+        holes: p.holes.iter().map(ring).collect(),
+    }
+}
+
+/// `l` mirrored across the y axis (x -> -x), its points in the same order.
+pub(super) fn mirror_x_line(l: &Polyline) -> Polyline {
+    Polyline {
+        points: l.points.iter().map(|q| [-q[0], q[1]]).collect(),
+        closed: l.closed,
+    }
+}
+
 #[cfg(test)]
 pub(super) mod tests {
     use super::*;
@@ -192,6 +209,22 @@ pub(super) mod tests {
     /// An axis-aligned square ring (counter-clockwise) with its lower-left corner at (x0, y0).
     pub(in crate::layout::parts) fn square(x0: f64, y0: f64, side: f64) -> Ring {
         rect(x0, y0, x0 + side, y0 + side)
+    }
+
+    #[test]
+    fn mirroring_keeps_ring_orientation() {
+        let p = Polygon {
+            outer: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 2.0]],
+            holes: vec![],
+        };
+        let m = mirror_x(&p);
+        assert_eq!(m.outer, vec![[-4.0, 2.0], [-4.0, 0.0], [0.0, 0.0]]);
+        assert!(geom2d::ring_signed_area(&m.outer) > 0.0);
+        let l = mirror_x_line(&Polyline {
+            points: vec![[1.0, 2.0], [3.0, 4.0]],
+            closed: false,
+        });
+        assert_eq!(l.points, vec![[-1.0, 2.0], [-3.0, 4.0]]);
     }
 
     #[test]

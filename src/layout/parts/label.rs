@@ -1,5 +1,7 @@
 //! Engraving on a piece: its label, on the strip's wood-free run when it fits there, else on a face
-//! glued to a neighbouring layer, and the glue guide (the outline of the layer above).
+//! glued to a neighbouring layer, and the glue guide (the outline of the layer glued to the engraved
+//! face: the one above, or below for a piece cut face down, whose label is mirrored to read right
+//! on the sheet).
 
 use crate::layout::job::Polyline;
 use crate::layout::parts::Builder;
@@ -19,13 +21,47 @@ impl Builder<'_> {
         strip_end: Option<f64>,
     ) -> Vec<Polyline> {
         let mut engrave = self.label(li, id, wood, strip_end);
+        if self.face_down(li) {
+            self.mirror_label(&mut engrave);
+        }
         if self.opts.glue_guide
-            && let Some(next) = self.turned.get(li + 1)
+            && let Some(next) = self.guide_of(li).and_then(|g| self.turned.get(g))
         {
             let guide = geom2d::rings(next);
             engrave.extend(clip_rings_inside(&self.grid, &guide, wood_rings));
         }
         engrave
+    }
+
+    /// Mirrors the label strokes `lines` (strip frame) across the middle of their bounding box,
+    /// along the strip-frame axis that is the layer frame's x: the piece goes on the sheet mirrored
+    /// in x, so the label reads right there and stays where it was placed.
+    fn mirror_label(&self, lines: &mut [Polyline]) {
+        let b = crate::layout::job::polylines_bbox(lines);
+        // A quarter turn maps the layer frame's x onto the strip frame's v.
+        let axis = (self.strip.quarter_turns % 2) as usize;
+        let mid = 0.5 * (b[axis] + b[axis + 2]);
+        for l in lines {
+            for p in &mut l.points {
+                p[axis] = 2.0 * mid - p[axis];
+            }
+        }
+    }
+
+    /// The cap height (mm) that `text` gets on `wood` (strip frame) when no strip takes it: 0 when
+    /// it finds no room at all.
+    pub(super) fn label_height_on(&self, text: &str, wood: &[Polygon]) -> f64 {
+        let h = self.opts.label_height_mm;
+        let Some(bx) = label_box_on(&self.grid, wood, h) else {
+            return 0.0;
+        };
+        let probe = crate::layout::labels::text_polylines(text, h, [0.0, 0.0]);
+        let b = crate::layout::job::polylines_bbox(&probe);
+        let (bw, bh) = (b[2] - b[0], b[3] - b[1]);
+        if !(bw > 0.0 && bh > 0.0) {
+            return 0.0;
+        }
+        h * ((bx[2] - bx[0]) / bw).min((bx[3] - bx[1]) / bh).min(1.0)
     }
 
     /// The label strokes of piece `id` of layer `li`; see [`Builder::engrave`].
@@ -38,7 +74,13 @@ impl Builder<'_> {
     ) -> Vec<Polyline> {
         let opts = self.opts;
         let grid = &self.grid;
-        let text = format!("{} {id}", self.name);
+        // A piece without the strip is a loose part of a layer whose strip piece names the model:
+        // a short id (`12B` for `L012-B`) leaves room for a readable label on a small part.
+        let text = if strip_end.is_some() {
+            format!("{} {id}", self.name)
+        } else {
+            short_id(id)
+        };
         if let Some(free_end) = strip_end {
             let (u_reg, v0, w) = (self.strip.u_reg_mm, self.strip.v0_mm, self.strip.width_mm);
             let margin = self.margin;
@@ -60,9 +102,15 @@ impl Builder<'_> {
                 return fit_text(&text, opts.label_height_mm, strip_box, true);
             }
         }
-        // No room on a strip: engrave a face that gets glued to a neighbour.
+        // No room on a strip: engrave a face that gets glued to a neighbour, the one on the
+        // engraved face first.
         let mut spot = None;
-        for nb in [li + 1, li.wrapping_sub(1)] {
+        let order = if self.face_down(li) {
+            [li.wrapping_sub(1), li + 1]
+        } else {
+            [li + 1, li.wrapping_sub(1)]
+        };
+        for nb in order {
             if let Some(n) = self.turned.get(nb) {
                 let glued = geom2d::boolean(grid, wood, n, BoolOp::Intersection);
                 spot = label_box_on(grid, &glued, opts.label_height_mm);
@@ -77,6 +125,14 @@ impl Builder<'_> {
             None => Vec::new(),
         }
     }
+}
+
+/// The short label of a loose piece: `L012-B` -> `12B`, `L003` -> `3`.
+pub(super) fn short_id(id: &str) -> String {
+    let rest = id.strip_prefix('L').unwrap_or(id);
+    let (num, letter) = rest.split_once('-').unwrap_or((rest, ""));
+    let num = num.trim_start_matches('0');
+    format!("{}{letter}", if num.is_empty() { "0" } else { num })
 }
 
 /// The strokes of `text` scaled down (never up) to fit the box `[u0, v0, u1, v1]` and centred in it;
@@ -141,6 +197,13 @@ fn label_box_on(grid: &Grid, region: &[Polygon], height_mm: f64) -> Option<[f64;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn loose_pieces_get_short_ids() {
+        assert_eq!(short_id("L012-B"), "12B");
+        assert_eq!(short_id("L000-AA"), "0AA");
+        assert_eq!(short_id("L030"), "30");
+    }
 
     #[test]
     fn fitted_text_stays_in_its_box() {

@@ -1,8 +1,10 @@
 //! Parts: every designed layer turned into the pieces that are actually cut (paper Sec. 7.4).
 //!
 //! For each layer of a [`DesignFile`], the disconnected parts are joined by struts (a spade Delaunay
-//! triangulation over one point inside each part, reduced to its minimum spanning tree by default,
-//! minus the struts the user drops), every layer gets the alignment strip at the same layer-plane
+//! triangulation over one point inside each part, reduced to its minimum spanning tree, minus the
+//! struts the user drops, and by default minus the branches to parts that sit on a glue guide: those
+//! are cut loose, and layers below a pivot are cut face down, mirrored on the sheet, so that this
+//! works downward too; see `guide`), every layer gets the alignment strip at the same layer-plane
 //! coordinates, reaching from a common registration line `u = u_reg_mm` to the wood, and each
 //! piece gets its label, optional glue guide and kerf-compensated cut path. The registration edge
 //! is on whichever of the four sides, and the band at whichever height, gives the smallest
@@ -17,11 +19,12 @@
 //! scaffolding: they are not part of the design's mass. All in the layer frame, mm.
 //!
 //! Here: the public types and [`build`]. `strip`: the strip's frame, band and joints; `struts`: the
-//! struts of a layer; `cut`: a piece's outline, kerf and score lines; `label`: labels and glue
+//! struts of a layer; `guide`: loose parts and the face-down layers; `cut`: a piece's outline, kerf and score lines; `label`: labels and glue
 //! guides; `geom`: the polygon helpers they share.
 
 mod cut;
 mod geom;
+mod guide;
 mod label;
 mod strip;
 mod struts;
@@ -38,21 +41,43 @@ use crate::{Error, Result};
 /// Which triangulation edges become struts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum StrutMode {
-    /// The minimum spanning tree of the Delaunay graph, weighted by the gap between parts.
+    /// The minimum spanning tree without its branches that end in parts placed on a glue guide: a
+    /// part whose outline lies at least [`GUIDE_MIN_SHARE`] on the wood of the layer it is glued
+    /// to (where the glue guide engraves it) or flush with its edge ([`GUIDE_FLUSH_MM`]) is cut
+    /// as a piece of its own unless a strut through it holds a part that needs one. Layers below
+    /// a pivot layer are cut face down so that this works downward too (see `guide`). Falls back
+    /// to [`StrutMode::Mst`] without glue guides.
     #[default]
+    Guided,
+    /// The minimum spanning tree of the Delaunay graph, weighted by the gap between parts (the
+    /// paper's scaffolding: every layer one piece).
     Mst,
     /// Every Delaunay edge (stiffer, more scaffolding).
     Delaunay,
 }
 
+/// The share of a part's outline (outer ring and holes, by length) that must lie on the wood of
+/// the layer below for the part to be placed on its glue guide instead of held by a strut: with
+/// half its outline engraved, a part can only sit one way on it.
+pub const GUIDE_MIN_SHARE: f64 = 0.5;
+
+/// The smallest label cap height (mm) a part must have room for to be cut loose: a loose piece
+/// carries its own label, and below this a laser's engraving is hard to read.
+pub const LOOSE_LABEL_MIN_MM: f64 = 2.0;
+
+/// How far outside the wood of the layer it is glued to a part's outline still counts as on it
+/// (mm): an edge flush with the edge there, which the engraving leaves out, lines up by touch.
+pub const GUIDE_FLUSH_MM: f64 = 0.25;
+
 impl FromStr for StrutMode {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
         match s {
+            "guided" => Ok(StrutMode::Guided),
             "mst" => Ok(StrutMode::Mst),
             "delaunay" => Ok(StrutMode::Delaunay),
             _ => Err(Error::Invalid(format!(
-                "--struts {s:?}: expected mst or delaunay"
+                "--struts {s:?}: expected guided, mst or delaunay"
             ))),
         }
     }
@@ -117,7 +142,8 @@ pub struct PartsOptions {
     pub kerf_mm: f64,
     /// Cap height of engraved labels (mm); shrunk where the space is smaller.
     pub label_height_mm: f64,
-    /// Engrave the outline of layer i+1 on layer i.
+    /// Engrave the outline of the layer glued to a layer's engraved face on it as a glue guide
+    /// (layer i+1 on layer i; i-1 on a face-down layer i). Without it no part is cut loose.
     pub glue_guide: bool,
     /// The largest piece the sheet takes, `[width, height]` (mm, e.g. the usable sheet): the
     /// strip's side and band are chosen so every piece fits when some choice allows it.
@@ -140,7 +166,7 @@ pub struct PartsOptions {
 impl Default for PartsOptions {
     fn default() -> Self {
         PartsOptions {
-            struts: StrutMode::Mst,
+            struts: StrutMode::Guided,
             strut_width_mm: 4.0,
             drop_struts: Vec::new(),
             strip_width_mm: 8.0,
@@ -258,7 +284,8 @@ impl PartsOptions {
 /// One piece to cut: the layer's wood plus its scaffolding, in the layer frame (mm).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Piece {
-    /// `L012` when the layer is one piece, `L012-B` when dropped struts leave several.
+    /// `L012` when the layer is one piece, `L012-B` when loose parts or dropped struts leave
+    /// several (lettered by piece, not by part).
     pub id: String,
     /// Layer index (0 = bottom).
     pub layer: usize,
@@ -270,14 +297,36 @@ pub struct Piece {
     pub score: Vec<Polyline>,
     /// Label and glue guide strokes.
     pub engrave: Vec<Polyline>,
+    /// Cut face down: the laser engraves the layer's bottom face (the guide for the layer glued
+    /// under it), so the piece lies on the sheet mirrored ([`Piece::sheet_cut`]) and is turned over
+    /// to be glued. Its label is mirrored here so that it reads right on the sheet.
+    pub face_down: bool,
 }
 
 impl Piece {
-    /// The job part in the layer frame: the cut path as outer and inner cuts, plus score and engrave.
+    /// The cut path as it lies on the sheet before nesting moves it: `cut`, mirrored (x -> -x)
+    /// when the piece is cut face down.
+    pub fn sheet_cut(&self) -> Polygon {
+        if self.face_down {
+            geom::mirror_x(&self.cut)
+        } else {
+            self.cut.clone()
+        }
+    }
+
+    /// The job part in the sheet's orientation ([`Piece::sheet_cut`]): the cut path as outer and
+    /// inner cuts, plus score and engrave.
     pub fn to_job_part(&self) -> JobPart {
-        let mut p = crate::layout::job::cut_job_part(&self.id, &self.cut);
-        p.score = self.score.clone();
-        p.engrave = self.engrave.clone();
+        let mut p = crate::layout::job::cut_job_part(&self.id, &self.sheet_cut());
+        let lines = |ls: &[Polyline]| -> Vec<Polyline> {
+            if self.face_down {
+                ls.iter().map(geom::mirror_x_line).collect()
+            } else {
+                ls.to_vec()
+            }
+        };
+        p.score = lines(&self.score);
+        p.engrave = lines(&self.engrave);
         p
     }
 }
@@ -404,6 +453,8 @@ struct Builder<'a> {
     /// How far struts and the strip run into the wood they join (mm).
     ext_mm: f64,
     grid: Grid,
+    /// The layer the stack is glued out from: layers below it are cut face down (`guide`).
+    pivot: usize,
 }
 
 /// How the strip joins one layer (strip frame).
@@ -421,19 +472,37 @@ struct Joint {
 /// Builds every piece of every layer of `design`.
 pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
     check(design, opts)?;
-    let b = Builder::new(design, opts)?;
-    let mut pieces = Vec::new();
-    let mut struts = Vec::new();
+    let mut b = Builder::new(design, opts)?;
+    let grown = b.grown_wood();
+    let mut layers = Vec::new();
     for (li, parts) in b.turned.iter().enumerate() {
         if parts.is_empty() {
             continue;
         }
-        let plan = LayerPlan::new(li, parts, opts, b.ext_mm, &mut struts)?;
-        let Some(joint) = b.joint(li, parts, &mut struts) else {
+        let weighted = struts::candidates(li, parts)?;
+        let mut strip_strut = Vec::new();
+        let Some(joint) = b.joint(li, parts, &mut strip_strut) else {
             continue;
         };
+        let guided = b.guide_flags(li, parts, &grown);
+        layers.push(guide::LayerInput {
+            li,
+            weighted,
+            joint,
+            strip_strut,
+            guided,
+        });
+    }
+    b.pivot = b.choose_pivot(&layers);
+    let mut pieces = Vec::new();
+    let mut struts = Vec::new();
+    for mut l in layers {
+        let (li, parts) = (l.li, &b.turned[l.li]);
+        let held = (l.joint.part, l.guided_by(guide::guide_layer(li, b.pivot)));
+        let plan = LayerPlan::new(li, parts, &l.weighted, opts, b.ext_mm, held, &mut struts)?;
+        struts.append(&mut l.strip_strut);
         for k in 0..plan.pieces {
-            pieces.push(b.piece(li, k, parts, &plan, &joint)?);
+            pieces.push(b.piece(li, k, parts, &plan, &l.joint)?);
         }
     }
     for s in &mut struts {

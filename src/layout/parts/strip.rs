@@ -51,6 +51,7 @@ impl<'a> Builder<'a> {
             margin,
             ext_mm: (0.5 * sw).min(1.0),
             grid: Grid::covering(max_abs),
+            pivot: 0,
         })
     }
 

@@ -1,5 +1,6 @@
 //! Struts between the parts of a layer: a spade Delaunay triangulation over one interior point per
-//! part, reduced to its minimum spanning tree (or kept whole), minus the struts the user drops.
+//! part, reduced to its minimum spanning tree (or kept whole), without the branches that end in
+//! parts placed on a glue guide (by default), minus the struts the user drops.
 
 use spade::{DelaunayTriangulation, Point2, Triangulation};
 
@@ -10,31 +11,57 @@ use crate::util::geom2d::Polygon;
 use crate::{Error, Result};
 
 /// A candidate strut: gap (mm), parts a < b, nearest points on a and on b.
-type Candidate = (f64, usize, usize, [f64; 2], [f64; 2]);
+pub(super) type Candidate = (f64, usize, usize, [f64; 2], [f64; 2]);
+
+/// The candidate struts of layer `li` (its `parts`): the Delaunay edges with their gaps and
+/// nearest points, sorted by gap.
+pub(super) fn candidates(li: usize, parts: &[Polygon]) -> Result<Vec<Candidate>> {
+    let centres: Vec<[f64; 2]> = parts.iter().map(interior_point).collect();
+    let edges = candidate_edges(li, &centres)?;
+    let mut weighted: Vec<Candidate> = edges
+        .iter()
+        .map(|&(a, b)| {
+            let (g, p, q) = nearest_points(&parts[a], &parts[b]);
+            (g, a, b, p, q)
+        })
+        .collect();
+    weighted.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    Ok(weighted)
+}
+
+/// The struts `mode` keeps of the sorted `weighted` candidates over `n` parts, before the user's
+/// drops: `held` is the part the strip holds and which parts sit on a glue guide.
+pub(super) fn kept(
+    weighted: &[Candidate],
+    mode: StrutMode,
+    n: usize,
+    held: (usize, &[bool]),
+) -> Vec<Candidate> {
+    let mut chosen = choose(weighted, mode, n);
+    if mode == StrutMode::Guided {
+        prune_guided(&mut chosen, held.0, held.1);
+    }
+    chosen
+}
 
 impl LayerPlan {
-    /// Struts of one layer: Delaunay over the parts, MST or all edges, minus the dropped ones.
-    /// Every strut built is pushed onto `struts`.
+    /// Struts of layer `li` (its `parts` and their sorted candidates `weighted`): MST or all edges,
+    /// minus the dropped ones, then without the guided branches (`held` = the part the strip holds
+    /// and which parts sit on a glue guide). Every strut built is pushed onto `struts`.
     pub(super) fn new(
         li: usize,
         parts: &[Polygon],
+        weighted: &[Candidate],
         opts: &PartsOptions,
         ext_mm: f64,
+        held: (usize, &[bool]),
         struts: &mut Vec<StrutInfo>,
     ) -> Result<LayerPlan> {
         let n = parts.len();
         let centres: Vec<[f64; 2]> = parts.iter().map(interior_point).collect();
-        let edges = candidate_edges(li, &centres)?;
-        // Gap and nearest points of every candidate edge.
-        let mut weighted: Vec<Candidate> = edges
-            .iter()
-            .map(|&(a, b)| {
-                let (g, p, q) = nearest_points(&parts[a], &parts[b]);
-                (g, a, b, p, q)
-            })
-            .collect();
-        weighted.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-        let mut chosen = choose(&weighted, opts.struts, n);
+        // Drops name struts of the whole tree (what `--struts mst` builds), whichever strip side
+        // and pivot the layout picks; the guided branches come off what is left.
+        let mut chosen = choose(weighted, opts.struts, n);
         check_dropped(li, &chosen, opts)?;
         chosen.retain(|e| {
             !opts
@@ -42,6 +69,9 @@ impl LayerPlan {
                 .iter()
                 .any(|d| d.layer == li && (d.a.min(d.b), d.a.max(d.b)) == (e.1, e.2))
         });
+        if opts.struts == StrutMode::Guided {
+            prune_guided(&mut chosen, held.0, held.1);
+        }
         chosen.sort_by_key(|e| (e.1, e.2));
         let mut dsu = Dsu::new(n);
         for e in &chosen {
@@ -110,7 +140,7 @@ fn choose(weighted: &[Candidate], mode: StrutMode, n: usize) -> Vec<Candidate> {
     let mut chosen = Vec::new();
     match mode {
         StrutMode::Delaunay => chosen = weighted.to_vec(),
-        StrutMode::Mst => {
+        StrutMode::Mst | StrutMode::Guided => {
             let mut dsu = Dsu::new(n);
             for e in weighted {
                 if dsu.find(e.1 as u32) != dsu.find(e.2 as u32) {
@@ -121,6 +151,25 @@ fn choose(weighted: &[Candidate], mode: StrutMode, n: usize) -> Vec<Candidate> {
         }
     }
     chosen
+}
+
+/// Removes from the tree `chosen` every branch that ends in guided parts: a leaf other than
+/// `root` (the part the strip holds) that is `guided` loses its strut, until no such leaf is left.
+/// What stays holds every unguided part to the root, through guided parts where the tree runs so.
+fn prune_guided(chosen: &mut Vec<Candidate>, root: usize, guided: &[bool]) {
+    loop {
+        let mut degree = vec![0usize; guided.len()];
+        for e in chosen.iter() {
+            degree[e.1] += 1;
+            degree[e.2] += 1;
+        }
+        let loose = |p: usize| p != root && degree[p] == 1 && guided[p];
+        let before = chosen.len();
+        chosen.retain(|e| !loose(e.1) && !loose(e.2));
+        if chosen.len() == before {
+            return;
+        }
+    }
 }
 
 /// Errors when a strut dropped on layer `li` is not among the `chosen` ones, listing those.
@@ -145,4 +194,35 @@ fn check_dropped(li: usize, chosen: &[Candidate], opts: &PartsOptions) -> Result
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tree edge between parts `a` < `b`.
+    fn e(a: usize, b: usize) -> Candidate {
+        (1.0, a, b, [0.0, 0.0], [1.0, 0.0])
+    }
+
+    #[test]
+    fn guided_leaves_lose_their_struts_but_connectors_stay() {
+        // A chain 0 - 1 - 2 held at 0: a guided end comes loose, then a guided part before it.
+        let mut t = vec![e(0, 1), e(1, 2)];
+        prune_guided(&mut t, 0, &[false, true, true]);
+        assert!(t.is_empty());
+        // A guided part that holds an unguided one keeps both struts.
+        let mut t = vec![e(0, 1), e(1, 2)];
+        prune_guided(&mut t, 0, &[false, true, false]);
+        assert_eq!(t.len(), 2);
+        // The part the strip holds never comes loose, guided or not.
+        let mut t = vec![e(0, 1), e(0, 2)];
+        prune_guided(&mut t, 0, &[true, false, true]);
+        assert_eq!(t.iter().map(|x| (x.1, x.2)).collect::<Vec<_>>(), [(0, 1)]);
+        // The other modes keep the whole tree.
+        let w = vec![e(0, 1), e(1, 2), e(0, 2)];
+        assert_eq!(kept(&w, StrutMode::Mst, 3, (0, &[true; 3])).len(), 2);
+        assert_eq!(kept(&w, StrutMode::Delaunay, 3, (0, &[true; 3])).len(), 3);
+        assert!(kept(&w, StrutMode::Guided, 3, (0, &[true; 3])).is_empty());
+    }
 }

@@ -354,7 +354,10 @@ async function onMake() {
   const r = await runJob($("make-btn"), "/api/make", {}, $("make-status"));
   if (!r) return;
   const s = r.summary;
-  $("make-summary").textContent = `${s.sheets} sheet(s) (lower bound ${s.sheets_lower_bound}), ${s.parts} parts, laser time ${fmt(s.estimated_time_s / 60, 1)} min on ${s.machine}`;
+  const down = s.face_down_layers || [];
+  // Face-down layers change how the stack is glued: say so where the sheets are shown.
+  const assembly = down.length ? `; layers ${down[0]}-${down[down.length - 1]} cut face down (engraving underneath): glue the stack out from layer ${down[down.length - 1]} and the one above it` : "";
+  $("make-summary").textContent = `${s.sheets} sheet(s) (lower bound ${s.sheets_lower_bound}), ${s.parts} parts, laser time ${fmt(s.estimated_time_s / 60, 1)} min on ${s.machine}${assembly}`;
   const t = Date.now();
   $("sheets").innerHTML = r.sheets.map((x) => `<figure><img src="${x.svg}?t=${t}" alt="sheet ${x.sheet}"><figcaption>sheet ${x.sheet}</figcaption></figure>`).join("");
 }

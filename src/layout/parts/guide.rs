@@ -1,0 +1,246 @@
+//! Loose parts and the face each layer is cut on: which parts sit on a glue guide (and so need no
+//! strut), and the pivot layer the stack is glued out from. Layers above the pivot go onto the
+//! guide engraved on the top face of the layer below, as the paper stacks them; layers below it are
+//! cut face down (mirrored on the sheet), so the guide lands on their bottom face and the layer
+//! under them goes onto it with the stack turned over. A model that widens upward then gets its
+//! lower parts loose too.
+
+use crate::layout::parts::geom::{clip_rings_inside, dist};
+use crate::layout::parts::struts::{self, Candidate};
+use crate::layout::parts::{
+    Builder, GUIDE_FLUSH_MM, GUIDE_MIN_SHARE, Joint, LOOSE_LABEL_MIN_MM, StrutMode,
+};
+use crate::util::dsu::Dsu;
+use crate::util::geom2d::{self, MultiPolygon, Polygon};
+
+/// What the pivot choice and the struts need of one layer with wood.
+pub(super) struct LayerInput {
+    /// Layer index.
+    pub(super) li: usize,
+    /// Its candidate struts, sorted by gap.
+    pub(super) weighted: Vec<Candidate>,
+    /// How the strip joins it.
+    pub(super) joint: Joint,
+    /// The strut from the strip, if the band misses the layer (listed after the layer's own).
+    pub(super) strip_strut: Vec<crate::layout::parts::StrutInfo>,
+    /// Which parts sit on a guide: with none, on the layer below, on the layer above.
+    pub(super) guided: [Vec<bool>; 3],
+}
+
+impl LayerInput {
+    /// Which parts sit on the guide of layer `by` (`None`: no guide), for this layer at `li`.
+    pub(super) fn guided_by(&self, by: Option<usize>) -> &[bool] {
+        match by {
+            Some(g) if g < self.li => &self.guided[1],
+            Some(_) => &self.guided[2],
+            None => &self.guided[0],
+        }
+    }
+}
+
+/// The layer whose engraving guides layer `li`'s parts when the stack is glued out from `pivot`:
+/// the one below for layers above the pivot, the one above for layers under `pivot - 1` (both
+/// cut face down); none for the pivot and the layer under it, which meet engraving-free faces.
+pub(super) fn guide_layer(li: usize, pivot: usize) -> Option<usize> {
+    if li > pivot {
+        Some(li - 1)
+    } else if li + 1 < pivot {
+        Some(li + 1)
+    } else {
+        None
+    }
+}
+
+impl Builder<'_> {
+    /// Whether layer `li` is cut face down: below the pivot.
+    pub(super) fn face_down(&self, li: usize) -> bool {
+        li < self.pivot
+    }
+
+    /// The layer whose outline is engraved on layer `li` as its glue guide: the next one on the
+    /// face that gets engraved (above for a face-up layer, below for a face-down one).
+    pub(super) fn guide_of(&self, li: usize) -> Option<usize> {
+        if self.face_down(li) {
+            li.checked_sub(1)
+        } else {
+            Some(li + 1)
+        }
+    }
+
+    /// Which of layer `li`'s `parts` sit on a guide: with none, on the layer below, on the layer
+    /// above (see [`Self::guided_by`]); a part without room for a readable label of its own
+    /// ([`LOOSE_LABEL_MIN_MM`]) stays held.
+    pub(super) fn guide_flags(
+        &self,
+        li: usize,
+        parts: &[Polygon],
+        grown: &[MultiPolygon],
+    ) -> [Vec<bool>; 3] {
+        let mut flags =
+            [None, li.checked_sub(1), Some(li + 1)].map(|by| self.guided_by(by, parts, grown));
+        if flags[1..].iter().flatten().any(|&g| g) {
+            // The longest label a loose piece of this layer can get.
+            let text = super::label::short_id(&format!("L{li:03}-AA"));
+            for (i, p) in parts.iter().enumerate() {
+                if (flags[1][i] || flags[2][i])
+                    && self.label_height_on(&text, std::slice::from_ref(p)) < LOOSE_LABEL_MIN_MM
+                {
+                    flags[1][i] = false;
+                    flags[2][i] = false;
+                }
+            }
+        }
+        flags
+    }
+
+    /// Every layer's wood grown by [`GUIDE_FLUSH_MM`] (strip frame): an outline flush with the
+    /// edge there lines up by touch as well as on an engraving. Empty without glue guides or
+    /// outside the guided mode, so that no part is guided.
+    pub(super) fn grown_wood(&self) -> Vec<MultiPolygon> {
+        if !self.opts.glue_guide || self.opts.struts != StrutMode::Guided {
+            return Vec::new();
+        }
+        let grow = |w: &MultiPolygon| geom2d::grow(&self.grid, w, GUIDE_FLUSH_MM);
+        self.turned.iter().map(grow).collect()
+    }
+
+    /// Which of `parts` (strip frame) sit on the glue guide engraved on layer `by`: at least
+    /// [`GUIDE_MIN_SHARE`] of the part's outline lies on that layer's wood or flush with its edge
+    /// (`grown`, from [`Self::grown_wood`]). None without a guiding layer or grown wood.
+    pub(super) fn guided_by(
+        &self,
+        by: Option<usize>,
+        parts: &[Polygon],
+        grown: &[MultiPolygon],
+    ) -> Vec<bool> {
+        let wood = match by.and_then(|i| grown.get(i)) {
+            Some(w) if !w.is_empty() => geom2d::rings(w),
+            _ => return vec![false; parts.len()],
+        };
+        parts
+            .iter()
+            .map(|p| {
+                let rings = geom2d::rings(std::slice::from_ref(p));
+                let all: f64 = rings.iter().map(|r| length(r, true)).sum();
+                let on: f64 = clip_rings_inside(&self.grid, &rings, &wood)
+                    .iter()
+                    .map(|l| length(&l.points, l.closed))
+                    .sum();
+                all > 0.0 && on >= GUIDE_MIN_SHARE * all
+            })
+            .collect()
+    }
+
+    /// The pivot for `layers`: the layer the stack is glued out from that gives the smallest sum
+    /// of piece bounding boxes (the strip's run aside), the lowest on ties, so 0 (nothing face
+    /// down) unless turning layers over frees more wood from struts. Always 0 outside the guided
+    /// mode or without glue guides.
+    pub(super) fn choose_pivot(&self, layers: &[LayerInput]) -> usize {
+        if self.opts.struts != StrutMode::Guided || !self.opts.glue_guide {
+            return 0;
+        }
+        // Per layer: the pieces' bounding-box sum guided by nothing, by the layer below, above.
+        let costs: Vec<[f64; 3]> = layers
+            .iter()
+            .map(|l| {
+                let parts = &self.turned[l.li];
+                l.guided.clone().map(|guided| {
+                    let held = (l.joint.part, guided.as_slice());
+                    let tree = struts::kept(&l.weighted, StrutMode::Guided, parts.len(), held);
+                    pieces_bbox_mm2(parts, &tree)
+                })
+            })
+            .collect();
+        let total = |p: usize| -> f64 {
+            layers
+                .iter()
+                .zip(&costs)
+                .map(|(l, c)| match guide_layer(l.li, p) {
+                    None => c[0],
+                    Some(g) if g < l.li => c[1],
+                    Some(_) => c[2],
+                })
+                .sum()
+        };
+        let mut best = (0, total(0));
+        for p in 1..self.turned.len() {
+            let t = total(p);
+            if t < best.1 - 1e-9 * best.1.abs() {
+                best = (p, t);
+            }
+        }
+        best.0
+    }
+}
+
+/// Sum of the bounding-box areas (mm2) of the pieces that the struts `tree` make of `parts`.
+fn pieces_bbox_mm2(parts: &[Polygon], tree: &[Candidate]) -> f64 {
+    let mut dsu = Dsu::new(parts.len());
+    for e in tree {
+        dsu.union(e.1 as u32, e.2 as u32);
+    }
+    let (labels, k) = dsu.labels();
+    let mut boxes = vec![
+        [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY
+        ];
+        k
+    ];
+    for (p, &l) in parts.iter().zip(&labels) {
+        let (b, a) = (p.bbox(), &mut boxes[l as usize]);
+        *a = [
+            a[0].min(b[0]),
+            a[1].min(b[1]),
+            a[2].max(b[2]),
+            a[3].max(b[3]),
+        ];
+    }
+    boxes
+        .iter()
+        .filter(|b| b[2] >= b[0])
+        .map(|b| (b[2] - b[0]) * (b[3] - b[1]))
+        .sum()
+}
+
+/// Length of a polyline (mm), with the closing segment when `closed`.
+fn length(points: &[[f64; 2]], closed: bool) -> f64 {
+    let open: f64 = points.windows(2).map(|w| dist(w[0], w[1])).sum();
+    match (closed, points.first(), points.last()) {
+        (true, Some(&a), Some(&b)) => open + dist(b, a),
+        _ => open,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layers_above_the_pivot_use_the_one_below_and_layers_under_it_the_one_above() {
+        // Pivot 0: nothing face down, every layer but the first on the one below.
+        assert_eq!(guide_layer(0, 0), None);
+        assert_eq!(guide_layer(3, 0), Some(2));
+        // Pivot 4: 4 and 3 meet bare faces; 0-2 go onto the layer above, 5 up onto the one below.
+        assert_eq!(
+            (0..7).map(|li| guide_layer(li, 4)).collect::<Vec<_>>(),
+            [Some(1), Some(2), Some(3), None, None, Some(4), Some(5)]
+        );
+    }
+
+    #[test]
+    fn piece_boxes_follow_the_tree() {
+        let sq = |x: f64| Polygon {
+            outer: vec![[x, 0.0], [x + 10.0, 0.0], [x + 10.0, 10.0], [x, 10.0]],
+            holes: vec![],
+        };
+        let parts = [sq(0.0), sq(20.0), sq(40.0)];
+        assert_eq!(pieces_bbox_mm2(&parts, &[]), 300.0);
+        let e: Candidate = (10.0, 0, 1, [10.0, 5.0], [20.0, 5.0]);
+        assert_eq!(pieces_bbox_mm2(&parts, &[e]), 300.0 + 100.0);
+        assert!((length(&parts[0].outer, true) - 40.0).abs() < 1e-12);
+        assert!((length(&parts[0].outer, false) - 30.0).abs() < 1e-12);
+    }
+}

@@ -269,7 +269,7 @@ impl JobSummary {
     pub fn render(&self) -> String {
         let assembly = match (self.face_down_layers.first(), self.face_down_layers.last()) {
             (Some(a), Some(b)) => format!(
-                "  {:<28} {} cut face down (engraving on their underside): glue the stack out from \
+                "  {:<28} {} cut face down (engraving on the underside): glue the stack out from \
                  layer {b} and the one above it, lined up by the strips, onto the engraved guides\n",
                 "assembly",
                 if a == b {

@@ -131,6 +131,16 @@ fn a_model_that_widens_upward_is_glued_out_from_a_pivot_with_the_layers_below_fa
         // The label's strokes come first; on the sheet they read as the text itself does.
         let text = label_text(x, x.outline.contains(on_strip));
         let want = buoyant::layout::labels::text_polylines(&text, 5.0, [0.0, 0.0]);
+        if !x.outline.contains(on_strip) {
+            // A loose piece's short id (digits and capitals: its height is the cap height) stays
+            // readable.
+            let b = buoyant::layout::job::polylines_bbox(&j.engrave[..want.len()]);
+            assert!(
+                b[3] - b[1] >= 0.95 * parts::LOOSE_LABEL_MIN_MM,
+                "{}: label {text:?} {b:?}",
+                x.id
+            );
+        }
         assert_eq!(
             handedness(&j.engrave, want.len()),
             handedness(&want, want.len()),

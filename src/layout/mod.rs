@@ -47,7 +47,8 @@ pub struct LayoutOptions {
 pub struct Layout {
     /// Every path to cut, per sheet.
     pub job: Job,
-    /// The pieces laid out (one per part of every layer, with struts and strip).
+    /// The pieces laid out: every layer's parts, joined by struts into pieces or loose, one of
+    /// them with the strip.
     pub pieces: Vec<Piece>,
     /// Sheets against the lower bound, utilisation, parts in holes, nesting time.
     pub report: NestReport,

@@ -7,11 +7,9 @@
 
 use crate::layout::parts::geom::{clip_rings_inside, dist};
 use crate::layout::parts::struts::{self, Candidate};
-use crate::layout::parts::{
-    Builder, GUIDE_FLUSH_MM, GUIDE_MIN_SHARE, Joint, LOOSE_LABEL_MIN_MM, StrutMode,
-};
+use crate::layout::parts::{Builder, GUIDE_FLUSH_MM, GUIDE_MIN_SHARE, Joint, LayerPlan, StrutMode};
 use crate::util::dsu::Dsu;
-use crate::util::geom2d::{self, MultiPolygon, Polygon};
+use crate::util::geom2d::{self, BoolOp, MultiPolygon, Polygon, Ring};
 
 /// What the pivot choice and the struts need of one layer with wood.
 pub(super) struct LayerInput {
@@ -79,11 +77,12 @@ impl Builder<'_> {
         let mut flags =
             [None, li.checked_sub(1), Some(li + 1)].map(|by| self.guided_by(by, parts, grown));
         if flags[1..].iter().flatten().any(|&g| g) {
-            // The longest label a loose piece of this layer can get.
-            let text = super::label::short_id(&format!("L{li:03}-AA"));
+            // The widest label a loose piece of this layer can get.
+            let text = super::label::short_id(&format!("L{li:03}-WW"));
             for (i, p) in parts.iter().enumerate() {
                 if (flags[1][i] || flags[2][i])
-                    && self.label_height_on(&text, std::slice::from_ref(p)) < LOOSE_LABEL_MIN_MM
+                    && self.label_height_on(&text, std::slice::from_ref(p))
+                        < self.loose_label_min_mm()
                 {
                     flags[1][i] = false;
                     flags[2][i] = false;
@@ -91,6 +90,54 @@ impl Builder<'_> {
             }
         }
         flags
+    }
+
+    /// The `guided` parts among `parts` that the scaffolding of another piece of their layer
+    /// (struts of `plan`, or the strip of `joint` and its strut) runs over.
+    pub(super) fn clashes(
+        &self,
+        parts: &[Polygon],
+        guided: &[bool],
+        plan: &LayerPlan,
+        joint: &Joint,
+    ) -> Vec<usize> {
+        let strip_piece = plan.piece_of[joint.part];
+        let overlaps =
+            |a: [f64; 4], b: [f64; 4]| a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3];
+        let mut out = Vec::new();
+        for (i, p) in parts.iter().enumerate().filter(|&(i, _)| guided[i]) {
+            let (k, pb) = (plan.piece_of[i], p.bbox());
+            let mut rings: Vec<&Ring> = plan
+                .bars
+                .iter()
+                .enumerate()
+                .filter(|&(kk, _)| kk != k)
+                .flat_map(|(_, r)| r)
+                .collect();
+            if k != strip_piece {
+                rings.push(&joint.ring);
+                rings.extend(&joint.bar);
+            }
+            let hit = rings.iter().any(|r| {
+                overlaps(geom2d::ring_bbox(r), pb) && {
+                    let bar = [Polygon {
+                        outer: (*r).clone(),
+                        holes: vec![],
+                    }];
+                    let common = geom2d::boolean(
+                        &self.grid,
+                        std::slice::from_ref(p),
+                        &bar,
+                        BoolOp::Intersection,
+                    );
+                    geom2d::multi_area(&common) > 1e-6
+                }
+            });
+            if hit {
+                out.push(i);
+            }
+        }
+        out
     }
 
     /// Every layer's wood grown by [`GUIDE_FLUSH_MM`] (strip frame): an outline flush with the

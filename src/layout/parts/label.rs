@@ -4,8 +4,8 @@
 //! on the sheet).
 
 use crate::layout::job::Polyline;
-use crate::layout::parts::Builder;
 use crate::layout::parts::geom::{clip_rings_inside, widest_span};
+use crate::layout::parts::{Builder, LOOSE_LABEL_MIN_MM};
 use crate::util::geom2d::{self, BoolOp, Grid, Polygon};
 
 impl Builder<'_> {
@@ -49,21 +49,33 @@ impl Builder<'_> {
     }
 
     /// The cap height (mm) that `text` gets on `wood` (strip frame) when no strip takes it: 0 when
-    /// it finds no room at all.
+    /// it finds no room for [`Self::loose_label_min_mm`].
     pub(super) fn label_height_on(&self, text: &str, wood: &[Polygon]) -> f64 {
         let h = self.opts.label_height_mm;
-        let Some(bx) = label_box_on(&self.grid, wood, h) else {
-            return 0.0;
-        };
-        let probe = crate::layout::labels::text_polylines(text, h, [0.0, 0.0]);
-        let b = crate::layout::job::polylines_bbox(&probe);
-        let (bw, bh) = (b[2] - b[0], b[3] - b[1]);
-        if !(bw > 0.0 && bh > 0.0) {
-            return 0.0;
-        }
-        h * ((bx[2] - bx[0]) / bw).min((bx[3] - bx[1]) / bh).min(1.0)
+        let min = self.loose_label_min_mm();
+        label_box_on(&self.grid, wood, h, min).map_or(0.0, |bx| fitted_height(text, h, bx))
     }
 
+    /// The label height (mm) a loose piece must have room for: [`LOOSE_LABEL_MIN_MM`], or the
+    /// asked label height when that is smaller.
+    pub(super) fn loose_label_min_mm(&self) -> f64 {
+        LOOSE_LABEL_MIN_MM.min(self.opts.label_height_mm)
+    }
+}
+
+/// The cap height (mm) `text` gets when fitted at most `h` mm high into the box `bx`
+/// ([`fit_text`]); 0 for an empty text.
+fn fitted_height(text: &str, h: f64, bx: [f64; 4]) -> f64 {
+    let probe = crate::layout::labels::text_polylines(text, h, [0.0, 0.0]);
+    let b = crate::layout::job::polylines_bbox(&probe);
+    let (bw, bh) = (b[2] - b[0], b[3] - b[1]);
+    if !(bw > 0.0 && bh > 0.0) {
+        return 0.0;
+    }
+    h * ((bx[2] - bx[0]) / bw).min((bx[3] - bx[1]) / bh).min(1.0)
+}
+
+impl Builder<'_> {
     /// The label strokes of piece `id` of layer `li`; see [`Builder::engrave`].
     fn label(
         &self,
@@ -103,7 +115,14 @@ impl Builder<'_> {
             }
         }
         // No room on a strip: engrave a face that gets glued to a neighbour, the one on the
-        // engraved face first.
+        // engraved face first. A loose piece takes such a face only where its label stays
+        // readable, else anywhere on its wood (which [`Self::label_height_on`] checked).
+        let min_h = if strip_end.is_none() {
+            self.loose_label_min_mm()
+        } else {
+            0.0
+        };
+        let readable = |bx: &[f64; 4]| fitted_height(&text, opts.label_height_mm, *bx) >= min_h;
         let mut spot = None;
         let order = if self.face_down(li) {
             [li.wrapping_sub(1), li + 1]
@@ -113,13 +132,13 @@ impl Builder<'_> {
         for nb in order {
             if let Some(n) = self.turned.get(nb) {
                 let glued = geom2d::boolean(grid, wood, n, BoolOp::Intersection);
-                spot = label_box_on(grid, &glued, opts.label_height_mm);
+                spot = label_box_on(grid, &glued, opts.label_height_mm, min_h).filter(readable);
                 if spot.is_some() {
                     break;
                 }
             }
         }
-        let spot = spot.or_else(|| label_box_on(grid, wood, opts.label_height_mm));
+        let spot = spot.or_else(|| label_box_on(grid, wood, opts.label_height_mm, 0.0));
         match spot {
             Some(bx) => fit_text(&text, opts.label_height_mm, bx, false),
             None => Vec::new(),
@@ -170,9 +189,13 @@ fn fit_text(text: &str, height_mm: f64, bx: [f64; 4], left_align: bool) -> Vec<P
 
 /// A label box on the wood of `region` (e.g. a glued face): the widest horizontal span of the
 /// region eroded by half the box height, so the whole box stays on wood. `None` if nothing fits.
-fn label_box_on(grid: &Grid, region: &[Polygon], height_mm: f64) -> Option<[f64; 4]> {
+fn label_box_on(grid: &Grid, region: &[Polygon], height_mm: f64, min_mm: f64) -> Option<[f64; 4]> {
     let mut h = height_mm;
+    // Heights under `min_mm` are not worth the offset: the caller would not take them.
     for _ in 0..4 {
+        if h < min_mm {
+            return None;
+        }
         // Text with descenders is about 1.45 cap heights tall; keep that band on wood.
         let half = 0.75 * h;
         let core = geom2d::inset(grid, region, half);

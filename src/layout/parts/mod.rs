@@ -57,7 +57,7 @@ pub enum StrutMode {
 }
 
 /// The share of a part's outline (outer ring and holes, by length) that must lie on the wood of
-/// the layer below for the part to be placed on its glue guide instead of held by a strut: with
+/// the layer it is glued to (below it; above it on a face-down layer) for the part to be placed on its glue guide instead of held by a strut: with
 /// half its outline engraved, a part can only sit one way on it.
 pub const GUIDE_MIN_SHARE: f64 = 0.5;
 
@@ -438,7 +438,7 @@ struct LayerPlan {
 /// What the pieces of every layer share: the options, the strip frame chosen for the design with
 /// the layers turned into it, and the grid every boolean runs on.
 struct Builder<'a> {
-    /// The design's name: every label starts with it.
+    /// The design's name: every label on a strip's piece starts with it.
     name: &'a str,
     opts: &'a PartsOptions,
     strip: StripInfo,
@@ -498,8 +498,22 @@ pub fn build(design: &DesignFile, opts: &PartsOptions) -> Result<Parts> {
     let mut struts = Vec::new();
     for mut l in layers {
         let (li, parts) = (l.li, &b.turned[l.li]);
-        let held = (l.joint.part, l.guided_by(guide::guide_layer(li, b.pivot)));
-        let plan = LayerPlan::new(li, parts, &l.weighted, opts, b.ext_mm, held, &mut struts)?;
+        let mut guided = l.guided_by(guide::guide_layer(li, b.pivot)).to_vec();
+        // A loose part that another piece's scaffolding runs over would not fit in its place:
+        // it stays held, and the tree is pruned again.
+        let plan = loop {
+            let mut own = Vec::new();
+            let held = (l.joint.part, guided.as_slice());
+            let plan = LayerPlan::new(li, parts, &l.weighted, opts, b.ext_mm, held, &mut own)?;
+            let clashing = b.clashes(parts, &guided, &plan, &l.joint);
+            if clashing.is_empty() {
+                struts.append(&mut own);
+                break plan;
+            }
+            for i in clashing {
+                guided[i] = false;
+            }
+        };
         struts.append(&mut l.strip_strut);
         for k in 0..plan.pieces {
             pieces.push(b.piece(li, k, parts, &plan, &l.joint)?);

@@ -39,9 +39,37 @@ pub(super) fn kept(
 ) -> Vec<Candidate> {
     let mut chosen = choose(weighted, mode, n);
     if mode == StrutMode::Guided {
-        prune_guided(&mut chosen, held.0, held.1);
+        let mut roots = vec![false; n];
+        roots[held.0] = true;
+        prune_guided(&mut chosen, &roots, held.1);
     }
     chosen
+}
+
+/// The parts that keep their struts in the forest `chosen` (after the user's drops): the one the
+/// strip holds, and in every group the drops cut off from it its largest guided part, which then
+/// places the group on its guide.
+fn roots_after_drops(parts: &[Polygon], chosen: &[Candidate], held: (usize, &[bool])) -> Vec<bool> {
+    let n = parts.len();
+    let mut dsu = Dsu::new(n);
+    for e in chosen {
+        dsu.union(e.1 as u32, e.2 as u32);
+    }
+    let strip_group = dsu.find(held.0 as u32);
+    let mut best: std::collections::BTreeMap<u32, (f64, usize)> = Default::default();
+    for i in (0..n).filter(|&i| held.1[i]) {
+        let g = dsu.find(i as u32);
+        let a = parts[i].area();
+        if g != strip_group && best.get(&g).is_none_or(|&(ba, _)| a > ba) {
+            best.insert(g, (a, i));
+        }
+    }
+    let mut roots = vec![false; n];
+    roots[held.0] = true;
+    for (_, i) in best.into_values() {
+        roots[i] = true;
+    }
+    roots
 }
 
 impl LayerPlan {
@@ -70,7 +98,8 @@ impl LayerPlan {
                 .any(|d| d.layer == li && (d.a.min(d.b), d.a.max(d.b)) == (e.1, e.2))
         });
         if opts.struts == StrutMode::Guided {
-            prune_guided(&mut chosen, held.0, held.1);
+            let roots = roots_after_drops(parts, &chosen, held);
+            prune_guided(&mut chosen, &roots, held.1);
         }
         chosen.sort_by_key(|e| (e.1, e.2));
         let mut dsu = Dsu::new(n);
@@ -153,17 +182,18 @@ fn choose(weighted: &[Candidate], mode: StrutMode, n: usize) -> Vec<Candidate> {
     chosen
 }
 
-/// Removes from the tree `chosen` every branch that ends in guided parts: a leaf other than
-/// `root` (the part the strip holds) that is `guided` loses its strut, until no such leaf is left.
-/// What stays holds every unguided part to the root, through guided parts where the tree runs so.
-fn prune_guided(chosen: &mut Vec<Candidate>, root: usize, guided: &[bool]) {
+/// Removes from the forest `chosen` every branch that ends in guided parts: a leaf that is not one
+/// of the `roots` (the part the strip holds, see [`roots_after_drops`]) and is `guided` loses its
+/// strut, until no such leaf is left. What stays holds every unguided part to a root, through
+/// guided parts where the tree runs so.
+fn prune_guided(chosen: &mut Vec<Candidate>, roots: &[bool], guided: &[bool]) {
     loop {
         let mut degree = vec![0usize; guided.len()];
         for e in chosen.iter() {
             degree[e.1] += 1;
             degree[e.2] += 1;
         }
-        let loose = |p: usize| p != root && degree[p] == 1 && guided[p];
+        let loose = |p: usize| !roots[p] && degree[p] == 1 && guided[p];
         let before = chosen.len();
         chosen.retain(|e| !loose(e.1) && !loose(e.2));
         if chosen.len() == before {
@@ -208,21 +238,40 @@ mod tests {
     #[test]
     fn guided_leaves_lose_their_struts_but_connectors_stay() {
         // A chain 0 - 1 - 2 held at 0: a guided end comes loose, then a guided part before it.
+        let root = [true, false, false];
         let mut t = vec![e(0, 1), e(1, 2)];
-        prune_guided(&mut t, 0, &[false, true, true]);
+        prune_guided(&mut t, &root, &[false, true, true]);
         assert!(t.is_empty());
         // A guided part that holds an unguided one keeps both struts.
         let mut t = vec![e(0, 1), e(1, 2)];
-        prune_guided(&mut t, 0, &[false, true, false]);
+        prune_guided(&mut t, &root, &[false, true, false]);
         assert_eq!(t.len(), 2);
         // The part the strip holds never comes loose, guided or not.
         let mut t = vec![e(0, 1), e(0, 2)];
-        prune_guided(&mut t, 0, &[true, false, true]);
+        prune_guided(&mut t, &root, &[true, false, true]);
         assert_eq!(t.iter().map(|x| (x.1, x.2)).collect::<Vec<_>>(), [(0, 1)]);
         // The other modes keep the whole tree.
         let w = vec![e(0, 1), e(1, 2), e(0, 2)];
         assert_eq!(kept(&w, StrutMode::Mst, 3, (0, &[true; 3])).len(), 2);
         assert_eq!(kept(&w, StrutMode::Delaunay, 3, (0, &[true; 3])).len(), 3);
         assert!(kept(&w, StrutMode::Guided, 3, (0, &[true; 3])).is_empty());
+    }
+
+    #[test]
+    fn a_group_cut_off_by_a_drop_keeps_its_largest_guided_part_as_root() {
+        let sq = |x: f64, s: f64| Polygon {
+            outer: vec![[x, 0.0], [x + s, 0.0], [x + s, s], [x, s]],
+            holes: vec![],
+        };
+        // Parts 0 (the strip's), then 1 - 2 - 3 cut off from it: 2 is the largest guided one.
+        let parts = [sq(0.0, 10.0), sq(20.0, 5.0), sq(30.0, 8.0), sq(50.0, 4.0)];
+        let guided = [false, false, true, true];
+        let forest = vec![e(1, 2), e(2, 3)];
+        let roots = roots_after_drops(&parts, &forest, (0, &guided));
+        assert_eq!(roots, [true, false, true, false]);
+        let mut t = forest.clone();
+        prune_guided(&mut t, &roots, &guided);
+        // 3 comes off; 1 (unguided) stays held by 2, which sits on its guide.
+        assert_eq!(t.iter().map(|x| (x.1, x.2)).collect::<Vec<_>>(), [(1, 2)]);
     }
 }

@@ -356,10 +356,18 @@ async function onMake() {
   const s = r.summary;
   const down = s.face_down_layers || [];
   // Face-down layers change how the stack is glued: say so where the sheets are shown.
-  const assembly = down.length ? `; layers ${down[0]}-${down[down.length - 1]} cut face down (engraving underneath): glue the stack out from layer ${down[down.length - 1]} and the one above it` : "";
+  const span = down.length > 1 ? `layers ${down[0]}-${down[down.length - 1]}` : `layer ${down[0]}`;
+  const assembly = down.length ? `; ${span} cut face down (engraving underneath): glue the stack out from layer ${down[down.length - 1]} and the one above it` : "";
   $("make-summary").textContent = `${s.sheets} sheet(s) (lower bound ${s.sheets_lower_bound}), ${s.parts} parts, laser time ${fmt(s.estimated_time_s / 60, 1)} min on ${s.machine}${assembly}`;
   const t = Date.now();
   $("sheets").innerHTML = r.sheets.map((x) => `<figure><img src="${x.svg}?t=${t}" alt="sheet ${x.sheet}"><figcaption>sheet ${x.sheet}</figcaption></figure>`).join("");
+  // A busy server can drop one of many image requests made at once: ask again, a few times.
+  for (const img of $("sheets").querySelectorAll("img")) {
+    let tries = 0;
+    img.addEventListener("error", () => {
+      if (tries++ < 5) setTimeout(() => { img.src = `${img.src.split("?")[0]}?t=${Date.now()}`; }, 300 * tries);
+    });
+  }
 }
 
 async function onSend() {

@@ -19,7 +19,8 @@
 //! scaffolding: they are not part of the design's mass. All in the layer frame, mm.
 //!
 //! Here: the public types and [`build`]. `strip`: the strip's frame, band and joints; `struts`: the
-//! struts of a layer; `guide`: loose parts and the face-down layers; `cut`: a piece's outline, kerf and score lines; `label`: labels and glue
+//! struts of a layer; `guide`: loose parts and the face-down layers; `cut`: a piece's outline,
+//! kerf and score lines; `label`: labels and glue
 //! guides; `geom`: the polygon helpers they share.
 
 mod cut;
@@ -57,8 +58,9 @@ pub enum StrutMode {
 }
 
 /// The share of a part's outline (outer ring and holes, by length) that must lie on the wood of
-/// the layer it is glued to (below it; above it on a face-down layer) for the part to be placed on its glue guide instead of held by a strut: with
-/// half its outline engraved, a part can only sit one way on it.
+/// the layer it is glued to (below it; above it on a face-down layer) for the part to be placed
+/// on its glue guide instead of held by a strut: with half its outline engraved, a part can only
+/// sit one way on it.
 pub const GUIDE_MIN_SHARE: f64 = 0.5;
 
 /// The smallest label cap height (mm) a part must have room for to be cut loose: a loose piece

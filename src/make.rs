@@ -239,7 +239,7 @@ pub fn write_job_with(
         utilisation: report.utilisation.clone(),
         parts_in_holes: report.parts_in_holes,
         parts: laid.pieces.len(),
-        face_down_layers: face_down_layers(&laid.pieces),
+        face_down_layers: crate::layout::parts::face_down_layers(&laid.pieces),
         kerf_mm: kerf,
         spacing_mm: opts.layout.parts.spacing_mm,
         tolerance_mm: opts.layout.parts.tolerance_mm,
@@ -251,17 +251,6 @@ pub fn write_job_with(
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::Invalid(e.to_string()))?;
     write_atomic(&dir.join("summary.json"), text.as_bytes())?;
     Ok(summary)
-}
-
-/// The layers of `pieces` cut face down, ascending.
-fn face_down_layers(pieces: &[crate::layout::parts::Piece]) -> Vec<usize> {
-    let mut v: Vec<usize> = pieces
-        .iter()
-        .filter(|p| p.face_down)
-        .map(|p| p.layer)
-        .collect();
-    v.dedup();
-    v
 }
 
 impl JobSummary {

@@ -69,16 +69,7 @@ fn points_on_layer(piece: &Piece, d: &DesignFile, li: usize) -> usize {
 fn a_model_that_widens_upward_is_glued_out_from_a_pivot_with_the_layers_below_face_down() {
     let d = two_spheres_design();
     let p = parts::build(d, &PartsOptions::default()).unwrap();
-    let down: Vec<usize> = {
-        let mut v: Vec<usize> = p
-            .pieces
-            .iter()
-            .filter(|x| x.face_down)
-            .map(|x| x.layer)
-            .collect();
-        v.dedup();
-        v
-    };
+    let down = parts::face_down_layers(&p.pieces);
     let pivot = down.len();
     assert!(pivot >= 3, "face-down layers {down:?}");
     assert_eq!(

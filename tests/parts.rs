@@ -633,13 +633,7 @@ fn guided_parts_flush_with_a_neighbour_are_cut_loose_and_held_ones_keep_their_st
         wood.len()
     );
     // Face-down layers are the bottom run of the stack, below the pivot.
-    let mut down: Vec<usize> = p
-        .pieces
-        .iter()
-        .filter(|x| x.face_down)
-        .map(|x| x.layer)
-        .collect();
-    down.dedup();
+    let down = parts::face_down_layers(&p.pieces);
     assert_eq!(down, wood[..down.len()], "{down:?}");
     // Without glue guides there is nothing to place a part on: the whole tree again.
     let no_guides = PartsOptions {

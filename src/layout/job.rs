@@ -51,20 +51,25 @@ pub struct Polyline {
     pub closed: bool,
 }
 
+/// Length (mm) of the path through `points`, with the closing segment when `closed`.
+pub fn path_length_mm(points: &[[f64; 2]], closed: bool) -> f64 {
+    let n = points.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let seg = |a: [f64; 2], b: [f64; 2]| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let open: f64 = points.windows(2).map(|w| seg(w[0], w[1])).sum();
+    if closed {
+        open + seg(points[n - 1], points[0])
+    } else {
+        open
+    }
+}
+
 impl Polyline {
     /// Length of the path (mm), including the closing segment when closed.
     pub fn length_mm(&self) -> f64 {
-        let n = self.points.len();
-        if n < 2 {
-            return 0.0;
-        }
-        let seg = |a: [f64; 2], b: [f64; 2]| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-        let open: f64 = self.points.windows(2).map(|w| seg(w[0], w[1])).sum();
-        if self.closed {
-            open + seg(self.points[n - 1], self.points[0])
-        } else {
-            open
-        }
+        path_length_mm(&self.points, self.closed)
     }
 }
 
@@ -170,6 +175,8 @@ mod tests {
             closed: true,
         };
         assert_eq!(p.length_mm(), 40.0);
+        assert_eq!(path_length_mm(&p.points, false), 30.0);
+        assert_eq!(path_length_mm(&p.points[..1], true), 0.0);
         let open = Polyline { closed: false, ..p };
         assert_eq!(open.length_mm(), 30.0);
     }

@@ -5,7 +5,8 @@
 //! under them goes onto it with the stack turned over. A model that widens upward then gets its
 //! lower parts loose too.
 
-use crate::layout::parts::geom::{clip_rings_inside, dist};
+use crate::layout::job::path_length_mm;
+use crate::layout::parts::geom::clip_rings_inside;
 use crate::layout::parts::struts::{self, Candidate};
 use crate::layout::parts::{Builder, GUIDE_FLUSH_MM, GUIDE_MIN_SHARE, Joint, LayerPlan, StrutMode};
 use crate::util::dsu::Dsu;
@@ -28,11 +29,17 @@ pub(super) struct LayerInput {
 impl LayerInput {
     /// Which parts sit on the guide of layer `by` (`None`: no guide), for this layer at `li`.
     pub(super) fn guided_by(&self, by: Option<usize>) -> &[bool] {
-        match by {
-            Some(g) if g < self.li => &self.guided[1],
-            Some(_) => &self.guided[2],
-            None => &self.guided[0],
-        }
+        &self.guided[guide_slot(self.li, by)]
+    }
+}
+
+/// Where layer `li`'s flags (and costs) for the guide of layer `by` are kept: 0 for none, 1 for
+/// the layer below, 2 for the layer above.
+fn guide_slot(li: usize, by: Option<usize>) -> usize {
+    match by {
+        None => 0,
+        Some(g) if g < li => 1,
+        Some(_) => 2,
     }
 }
 
@@ -168,10 +175,10 @@ impl Builder<'_> {
             .iter()
             .map(|p| {
                 let rings = geom2d::rings(std::slice::from_ref(p));
-                let all: f64 = rings.iter().map(|r| length(r, true)).sum();
+                let all: f64 = rings.iter().map(|r| path_length_mm(r, true)).sum();
                 let on: f64 = clip_rings_inside(&self.grid, &rings, &wood)
                     .iter()
-                    .map(|l| length(&l.points, l.closed))
+                    .map(|l| l.length_mm())
                     .sum();
                 all > 0.0 && on >= GUIDE_MIN_SHARE * all
             })
@@ -191,7 +198,7 @@ impl Builder<'_> {
             .iter()
             .map(|l| {
                 let parts = &self.turned[l.li];
-                l.guided.clone().map(|guided| {
+                l.guided.each_ref().map(|guided| {
                     let held = (l.joint.part, guided.as_slice());
                     let tree = struts::kept(&l.weighted, StrutMode::Guided, parts.len(), held);
                     pieces_bbox_mm2(parts, &tree)
@@ -202,11 +209,7 @@ impl Builder<'_> {
             layers
                 .iter()
                 .zip(&costs)
-                .map(|(l, c)| match guide_layer(l.li, p) {
-                    None => c[0],
-                    Some(g) if g < l.li => c[1],
-                    Some(_) => c[2],
-                })
+                .map(|(l, c)| c[guide_slot(l.li, guide_layer(l.li, p))])
                 .sum()
         };
         let mut best = (0, total(0));
@@ -252,15 +255,6 @@ fn pieces_bbox_mm2(parts: &[Polygon], tree: &[Candidate]) -> f64 {
         .sum()
 }
 
-/// Length of a polyline (mm), with the closing segment when `closed`.
-fn length(points: &[[f64; 2]], closed: bool) -> f64 {
-    let open: f64 = points.windows(2).map(|w| dist(w[0], w[1])).sum();
-    match (closed, points.first(), points.last()) {
-        (true, Some(&a), Some(&b)) => open + dist(b, a),
-        _ => open,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,7 +281,5 @@ mod tests {
         assert_eq!(pieces_bbox_mm2(&parts, &[]), 300.0);
         let e: Candidate = (10.0, 0, 1, [10.0, 5.0], [20.0, 5.0]);
         assert_eq!(pieces_bbox_mm2(&parts, &[e]), 300.0 + 100.0);
-        assert!((length(&parts[0].outer, true) - 40.0).abs() < 1e-12);
-        assert!((length(&parts[0].outer, false) - 30.0).abs() < 1e-12);
     }
 }

@@ -404,6 +404,17 @@ pub struct Parts {
     pub strip: StripInfo,
 }
 
+/// The layers of `pieces` (in layer order, as [`build`] gives them) cut face down, ascending.
+pub fn face_down_layers(pieces: &[Piece]) -> Vec<usize> {
+    let mut v: Vec<usize> = pieces
+        .iter()
+        .filter(|p| p.face_down)
+        .map(|p| p.layer)
+        .collect();
+    v.dedup();
+    v
+}
+
 /// Part letters: A..Z, then AA, AB, ...
 pub fn part_letter(i: usize) -> String {
     let mut n = i + 1;

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use anyhow::Context;
-use clap::Parser;
+use clap::{CommandFactory, Parser};
 
 mod cli;
 
@@ -30,7 +30,22 @@ fn warn(warnings: &[String]) {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let args: Vec<_> = std::env::args_os().collect();
+    if let Some(why) = cli::missing_value(&Cli::command(), &args) {
+        // A malformed command line, like the missing values clap reports itself (exit 2).
+        eprintln!("error: {why}");
+        return ExitCode::from(2);
+    }
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        // A value a flag's parser refused (cli::values) is bad input like any the library
+        // refuses: exit 1 as those do; clap keeps 2 for malformed command lines.
+        Err(e) if e.kind() == clap::error::ErrorKind::ValueValidation => {
+            let _ = e.print();
+            return ExitCode::from(1);
+        }
+        Err(e) => e.exit(),
+    };
     match run(cli) {
         Ok(code) => code,
         Err(e) => {
@@ -69,7 +84,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             send_response,
         } => {
             let program = Program::read(&file)?;
-            let mut opts = send_options(&link);
+            let mut opts = send_options(&link)?;
             opts.check = check;
             opts.from_line = from_line;
             opts.on_error = match on_error {
@@ -158,7 +173,7 @@ fn frame(
         bbox[0], bbox[2], bbox[1], bbox[3]
     );
     let program = stream::frame_program(bbox, &machine, power)?;
-    let opts = send_options(link);
+    let opts = send_options(link)?;
     stream_to(link, &program, &opts).context("framing")?;
     Ok(ExitCode::SUCCESS)
 }
@@ -190,19 +205,26 @@ fn analyze(a: AnalyzeArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn send_options(link: &LinkArgs) -> SendOptions {
+fn send_options(link: &LinkArgs) -> anyhow::Result<SendOptions> {
+    anyhow::ensure!(
+        link.ack_timeout_s > 0.0,
+        "--ack-timeout-s {} must be a positive number of seconds",
+        link.ack_timeout_s
+    );
+    let ack_timeout =
+        seconds("--ack-timeout-s", link.ack_timeout_s)?.max(Duration::from_millis(100));
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
     // Only the first handler can be installed; one command runs per process.
     let _ = ctrlc::set_handler(move || f.store(true, std::sync::atomic::Ordering::SeqCst));
-    SendOptions {
+    Ok(SendOptions {
         force: link.force,
         progress: true,
-        ack_timeout: Duration::from_secs_f64(link.ack_timeout_s.max(0.1)),
+        ack_timeout,
         interrupt: Some(flag),
         baud: link.baud,
         ..SendOptions::default()
-    }
+    })
 }
 
 /// The bounding box (mm, machine coordinates) of sheet `sheet` of the job file at `path`.
@@ -457,11 +479,6 @@ fn layout(a: LayoutDirArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn ui(a: UiArgs) -> anyhow::Result<ExitCode> {
-    anyhow::ensure!(
-        (1..=4096).contains(&a.max_upload_mb),
-        "--max-upload {} must be from 1 to 4096 MB",
-        a.max_upload_mb
-    );
     if !a.listen.is_loopback() {
         eprintln!(
             "warning: --listen {} is not loopback: anyone who reaches this machine can use the \

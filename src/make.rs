@@ -81,13 +81,19 @@ pub fn applied_kerf_mm(machine: &Machine) -> f64 {
     }
 }
 
-/// Checks the path tolerance and the spacing of `opts` against the kerf of `machine` (before any
-/// slow stage).
+/// Checks the path tolerance and the spacing of `opts` against the kerf of `machine`, and the
+/// strut, strip and label sizes (before any slow stage).
 pub fn check_tolerance(opts: &MakeOptions, machine: &Machine) -> Result<()> {
     let kerf = applied_kerf_mm(machine);
     let name = Some(machine.name.as_str());
     layout::parts::check_tolerance(opts.layout.parts.tolerance_mm, kerf, name)?;
-    layout::parts::check_spacing(opts.layout.parts.spacing_mm, kerf, name)
+    layout::parts::check_spacing(opts.layout.parts.spacing_mm, kerf, name)?;
+    // The layout checks these again, but only after the design has run.
+    layout::parts::PartsOptions {
+        kerf_mm: kerf,
+        ..opts.layout.parts.clone()
+    }
+    .validate()
 }
 
 /// The stages of `buoyant make` on its progress bar, in order (`layout` shows the middle four).

@@ -330,7 +330,7 @@ fn bad_input_is_refused_with_the_fix() {
         ),
         (
             vec!["explore", spot, "--orientations", "0", "--out", out],
-            "between 1 and 500",
+            "from 1 to 500",
         ),
         (
             vec!["explore", spot, "--pixel", "0", "--out", out],

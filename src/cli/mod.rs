@@ -2,13 +2,30 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 mod explore;
+mod values;
 pub(crate) use explore::ExploreArgs;
+pub(crate) use values::missing_value;
+use values::{file_size, real, text, whole};
 
 use buoyant::mesh::Units;
 use buoyant::mesh::pose::{Orientation, PoseSpec, Waterline, parse_vec3};
+
+/// `s` seconds given to `flag` as a duration; refused when negative or too long for a `Duration`
+/// (where `Duration::from_secs_f64` would panic).
+pub(crate) fn seconds(flag: &str, s: f64) -> anyhow::Result<std::time::Duration> {
+    std::time::Duration::try_from_secs_f64(s)
+        .ok()
+        .with_context(|| {
+            format!(
+                "{flag} {s:?} must be a number of seconds from 0 to {:e}",
+                std::time::Duration::MAX.as_secs_f64()
+            )
+        })
+}
 
 /// Make 3D models float the way you ask, then cut them from plywood on a GRBL laser.
 #[derive(Parser)]
@@ -51,7 +68,12 @@ pub(crate) enum Command {
         arcs: ArcsArgs,
         /// Path tolerance (mm) of the job: the writer's merges and arcs keep the cut within half
         /// of it of the job's paths (the layout used the other half); 0 writes them as they are.
-        #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::layout::parts::DEFAULT_TOLERANCE_MM)]
+        #[arg(
+            long,
+            allow_hyphen_values = true,
+            value_parser = real(),
+            default_value_t = buoyant::layout::parts::DEFAULT_TOLERANCE_MM,
+        )]
         tolerance: f64,
     },
     /// Stream a G-code file to a GRBL laser (or the simulator with `--port sim`).
@@ -64,7 +86,7 @@ pub(crate) enum Command {
         #[arg(long)]
         check: bool,
         /// Resume from this file line (1-based), restoring the modal state first.
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true, value_parser = whole(1..=usize::MAX))]
         from_line: Option<usize>,
         /// What to do when GRBL answers error:N.
         #[arg(long, value_enum, default_value = "stop")]
@@ -80,10 +102,15 @@ pub(crate) enum Command {
         #[command(flatten)]
         link: LinkArgs,
         /// Sheet of a job to frame (1-based).
-        #[arg(long, default_value_t = 1)]
+        #[arg(
+            long,
+            default_value_t = 1,
+            allow_hyphen_values = true,
+            value_parser = whole(1..=usize::MAX),
+        )]
         sheet: usize,
         /// Trace with M4 at this power (% of $30, at most 10) instead of with the laser off.
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_hyphen_values = true, value_parser = real())]
         power: Option<f64>,
     },
     /// List serial ports.
@@ -119,24 +146,24 @@ pub(crate) struct PoseArgs {
     #[arg(long, default_value = "mm")]
     pub(crate) units: String,
     /// Uniform scale factor applied after unit conversion.
-    #[arg(long, allow_negative_numbers = true, conflicts_with = "height")]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), conflicts_with = "height")]
     pub(crate) scale: Option<f64>,
     /// Scale the posed model to this height (mm).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real())]
     pub(crate) height: Option<f64>,
     /// Model-frame direction that must point up, X,Y,Z (e.g. 0,1,0 for a Y-up model).
-    #[arg(long, conflicts_with = "rotate", allow_hyphen_values = true)]
+    #[arg(long, conflicts_with = "rotate", allow_hyphen_values = true, value_parser = text())]
     pub(crate) up: Option<String>,
     /// Rotation in degrees about X, then Y, then Z: RX,RY,RZ.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = text())]
     pub(crate) rotate: Option<String>,
     /// Waterline above the lowest point: millimetres (35 or 35mm) or a percentage of the posed height (40%).
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = text())]
     pub(crate) waterline: Option<String>,
     /// Fluid density (g/cm3); fresh water is 1.0, sea water 1.025.
     #[arg(
         long,
-        allow_negative_numbers = true,
+        allow_hyphen_values = true, value_parser = real(),
         default_value_t = 1.0,
         conflicts_with = "fluid"
     )]
@@ -146,13 +173,18 @@ pub(crate) struct PoseArgs {
     pub(crate) fluid: Option<String>,
     /// Merge vertices closer than this fraction of the bounding-box diagonal (0: identical
     /// positions only).
-    #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::mesh::DEFAULT_WELD_TOLERANCE)]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = real(),
+        default_value_t = buoyant::mesh::DEFAULT_WELD_TOLERANCE,
+    )]
     pub(crate) weld_tolerance: f64,
     /// Refuse a mesh whose shells intersect each other, instead of unioning them.
     #[arg(long)]
     pub(crate) no_union: bool,
     /// Largest mesh file read: bytes, or with a K, M or G suffix (powers of 1024), e.g. 4G.
-    #[arg(long, default_value = "2G", value_parser = buoyant::mesh::parse_file_size)]
+    #[arg(long, default_value = "2G", allow_hyphen_values = true, value_parser = file_size())]
     pub(crate) max_file_size: u64,
 }
 
@@ -210,7 +242,7 @@ pub(crate) struct AnalyzeArgs {
     pub(crate) pose: PoseArgs,
     /// Density of the model as a uniform solid (g/cm3): adds mass, centre of gravity, GM and the
     /// equilibrium waterline.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real())]
     pub(crate) density: Option<f64>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
@@ -227,7 +259,7 @@ pub(crate) struct LinkArgs {
     #[arg(long)]
     pub(crate) port: String,
     /// Baud rate (default: the machine profile's).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = whole(1..=u32::MAX))]
     pub(crate) baud: Option<u32>,
     /// Machine profile name.
     #[arg(long, default_value = "generic-grbl-diode")]
@@ -239,7 +271,7 @@ pub(crate) struct LinkArgs {
     #[arg(long)]
     pub(crate) force: bool,
     /// Seconds an answer may be missing while GRBL is idle before giving up.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 10.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 10.0)]
     pub(crate) ack_timeout_s: f64,
     /// Simulator options KEY=VALUE (speedup=F, motion-speedup=F, set=N:V, drop-after=BYTES,
     /// delay-ok=LINE:S, lose-ok=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE,
@@ -262,10 +294,10 @@ pub(crate) struct PrintArgs {
     #[arg(long, default_value = "photopolymer")]
     pub(crate) material: String,
     /// Voxel edge (mm).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 1.0)]
     pub(crate) voxel: f64,
     /// Minimum wall thickness under the surface (mm).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 1.5)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 1.5)]
     pub(crate) wall: f64,
     /// Output folder.
     #[arg(long)]
@@ -285,16 +317,16 @@ pub(crate) struct StackArgs {
     #[arg(long, default_value = "plywood-3mm")]
     pub(crate) material: String,
     /// Measured sheet thickness overriding the profile's (mm).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real())]
     pub(crate) thickness: Option<f64>,
     /// Slice direction X,Y,Z in the posed frame (layers are normal to it).
-    #[arg(long, default_value = "0,0,1", allow_hyphen_values = true)]
+    #[arg(long, default_value = "0,0,1", allow_hyphen_values = true, value_parser = text())]
     pub(crate) slice_dir: String,
     /// Minimum side wall thickness T_wall (mm).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 6.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 6.0)]
     pub(crate) wall: f64,
     /// Minimum overlap between neighbouring layers T_overlap (mm); must not exceed --wall.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 4.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 4.0)]
     pub(crate) overlap: f64,
     /// Bolt profile for embedded bolts (see profiles/: M8x40, M10x50).
     #[arg(long, default_value = "M8x40")]
@@ -336,7 +368,7 @@ pub(crate) struct DesignArgs {
     #[command(flatten)]
     pub(crate) stack: StackArgs,
     /// Pixel size of the fill variables (mm).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 2.0)]
     pub(crate) pixel: f64,
     /// Dense loading: none (hollowing only), bolts, cast, or auto (the first feasible of those).
     #[arg(long, value_enum, default_value = "none")]
@@ -368,24 +400,24 @@ pub(crate) struct LayoutArgs {
     #[arg(long, default_value = "guided")]
     pub(crate) struts: String,
     /// Width of the struts (mm).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 4.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 4.0)]
     pub(crate) strut_width: f64,
     /// Leave out a strut, as LAYER:A-B (parts lettered A, B, ... within the layer); repeatable.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = text())]
     pub(crate) drop_strut: Vec<String>,
     /// Width of the alignment strip (mm).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 8.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 8.0)]
     pub(crate) strip_width: f64,
     /// Side of the strips' registration edge: auto (pack every side with a short and a long free
     /// end once and keep the fewest sheets; slow on big models) or 0-3 (quarter turns
     /// counter-clockwise from the layers' low-u side; fast).
-    #[arg(long, default_value = "auto")]
+    #[arg(long, default_value = "auto", allow_hyphen_values = true, value_parser = text())]
     pub(crate) strip_side: String,
     /// Length of the strip's free end beyond the registration edge (mm); default: a short clearance.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real())]
     pub(crate) strip_free: Option<f64>,
     /// Height of the engraved labels (mm).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 5.0)]
     pub(crate) label_height: f64,
     /// Do not engrave the outline of the next layer as a glue guide (then no part is cut loose).
     #[arg(long)]
@@ -400,19 +432,34 @@ pub(crate) struct LayoutArgs {
     #[arg(long, default_value = "sequential")]
     pub(crate) order: String,
     /// Seed of the nesting search.
-    #[arg(long, default_value_t = 1)]
+    #[arg(
+        long,
+        default_value_t = 1,
+        allow_hyphen_values = true,
+        value_parser = whole(0..=u64::MAX),
+    )]
     pub(crate) seed: u64,
     /// Time budget of the nesting search (s).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 20.0)]
     pub(crate) time_budget: f64,
     /// Path tolerance (mm): cut, score and engrave paths are simplified to within it of the exact
     /// ones, with no move shorter than it where that allows; 0 keeps them as computed. At most a
     /// quarter of the machine's kerf (0.05 mm on a machine that compensates the kerf).
-    #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::layout::parts::DEFAULT_TOLERANCE_MM)]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = real(),
+        default_value_t = buoyant::layout::parts::DEFAULT_TOLERANCE_MM,
+    )]
     pub(crate) tolerance: f64,
     /// Gap between neighbouring cut paths on the sheet, and between a part and the cut-out it sits
     /// in (mm); at least the machine's kerf + 0.5 mm. The sheet-edge margin is the material's.
-    #[arg(long, allow_negative_numbers = true, default_value_t = buoyant::layout::parts::DEFAULT_SPACING_MM)]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = real(),
+        default_value_t = buoyant::layout::parts::DEFAULT_SPACING_MM,
+    )]
     pub(crate) spacing: f64,
     #[command(flatten)]
     pub(crate) arcs: ArcsArgs,
@@ -441,11 +488,7 @@ impl ArcsArgs {
 
 impl LayoutArgs {
     pub(crate) fn options(&self) -> anyhow::Result<buoyant::make::MakeOptions> {
-        anyhow::ensure!(
-            self.time_budget >= 0.0 && self.time_budget.is_finite(),
-            "--time-budget {} must be a number of seconds >= 0",
-            self.time_budget
-        );
+        let time_budget = seconds("--time-budget", self.time_budget)?;
         buoyant::layout::parts::check_tolerance_value(self.tolerance)?;
         let parts = buoyant::layout::parts::PartsOptions {
             struts: self.struts.parse()?,
@@ -477,7 +520,7 @@ impl LayoutArgs {
                 part_in_part: !self.no_part_in_part,
                 order: self.order.parse()?,
                 seed: self.seed,
-                time_budget: std::time::Duration::from_secs_f64(self.time_budget),
+                time_budget,
             },
             png_px_per_mm: 2.0,
             // The writer's merges and arcs use the same tolerance as the paths.
@@ -517,13 +560,23 @@ pub(crate) struct VerifyArgs {
     /// A folder holding design.json (from `buoyant design --out DIR`).
     pub(crate) dir: PathBuf,
     /// Monte Carlo samples over per-layer density.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(
+        long,
+        default_value_t = 1000,
+        allow_hyphen_values = true,
+        value_parser = whole(0..=usize::MAX),
+    )]
     pub(crate) monte_carlo: usize,
     /// Seed of the Monte Carlo draws.
-    #[arg(long, default_value_t = 1)]
+    #[arg(
+        long,
+        default_value_t = 1,
+        allow_hyphen_values = true,
+        value_parser = whole(0..=u64::MAX),
+    )]
     pub(crate) seed: u64,
     /// Heel step of the righting-arm curves (deg).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 5.0)]
     pub(crate) gz_step: f64,
     /// Print the report as one JSON object.
     #[arg(long)]
@@ -538,14 +591,24 @@ pub(crate) struct UiArgs {
     #[arg(long, default_value = "buoyant-ui")]
     pub(crate) out: PathBuf,
     /// Port to listen on; 0 picks a free one (the URL is printed first).
-    #[arg(long, default_value_t = 8765)]
+    #[arg(
+        long,
+        default_value_t = 8765,
+        allow_hyphen_values = true,
+        value_parser = whole(0..=u16::MAX),
+    )]
     pub(crate) port: u16,
     /// Address to listen on. Anything but loopback lets other machines use the page (and write
     /// files into --out): only on a network you trust.
     #[arg(long, default_value = "127.0.0.1")]
     pub(crate) listen: std::net::IpAddr,
     /// Largest mesh upload (MB, powers of 1024).
-    #[arg(long = "max-upload", default_value_t = 64)]
+    #[arg(
+        long = "max-upload",
+        default_value_t = 64,
+        allow_hyphen_values = true,
+        value_parser = whole(1..=4096u64),
+    )]
     pub(crate) max_upload_mb: u64,
     /// Unit of the numbers in the mesh files: mm, cm, m or in.
     #[arg(long, default_value = "mm")]

@@ -45,6 +45,9 @@ pub struct OrientationReport {
     pub wall_ms: f64,
 }
 
+/// Most up-directions `--orientations` may ask for.
+pub const MAX_ORIENTATIONS: usize = 500;
+
 /// Try `n` up-directions at `waterline` with the settings of `opts` (its orientation is replaced;
 /// with `--height` each pose is scaled to that height, with `--scale` all share the size).
 pub fn rank_orientations(
@@ -54,9 +57,9 @@ pub fn rank_orientations(
     waterline: Waterline,
 ) -> Result<OrientationReport> {
     let start = Instant::now();
-    if n == 0 || n > 500 {
+    if !(1..=MAX_ORIENTATIONS).contains(&n) {
         return Err(Error::Invalid(format!(
-            "--orientations {n}: give between 1 and 500 directions to try"
+            "--orientations {n}: give between 1 and {MAX_ORIENTATIONS} directions to try"
         )));
     }
     let loaded = mesh::load(path, &opts.design.model.load)?;

@@ -43,6 +43,19 @@ pub enum Error {
     /// names the line, GRBL's meaning and how to resume.
     #[error("{0}")]
     Stream(String),
+    /// An invariant of buoyant's own geometry failed: buoyant's fault, not the input's. The
+    /// message says where, and asks for the input so the case can be fixed.
+    #[error(
+        "internal error in buoyant ({stage}): {message}. This is a fault in buoyant, not in \
+         your file: please report it to the buoyant developers with the mesh file and the \
+         command line"
+    )]
+    Internal {
+        /// The stage that failed (e.g. "slicing layer 12").
+        stage: String,
+        /// What failed.
+        message: String,
+    },
     /// The caller asked the work to stop (a design cancelled from the web page).
     #[error("{0} cancelled")]
     Cancelled(&'static str),
@@ -54,6 +67,13 @@ impl Error {
         Error::Io {
             path: path.into(),
             error: source,
+        }
+    }
+    /// An internal error in `stage` (buoyant's fault; see [`Error::Internal`]).
+    pub fn internal(stage: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Internal {
+            stage: stage.into(),
+            message: message.into(),
         }
     }
     /// A mesh error on `path`.

@@ -14,12 +14,45 @@ pub(super) fn drop_degenerate(faces: Vec<[u32; 3]>) -> (Vec<[u32; 3]>, usize) {
     (faces, dropped)
 }
 
+/// The edge structure of a closed triangle set: per face and local edge, the face across it.
+pub(super) struct Matched {
+    /// For face f and local edge k, the face across it. At an edge used by more than two faces
+    /// (in balanced pairs) this is the next face of that edge, which keeps faces connected for
+    /// telling shells apart but is no manifold neighbour.
+    pub neighbors: Vec<[u32; 3]>,
+    /// Edges used by more than two faces (as many in each direction): closed, but not a
+    /// 2-manifold, e.g. two boxes sharing a face with the same vertices.
+    pub nonmanifold: usize,
+    /// One such edge, in words.
+    pub nonmanifold_example: Option<String>,
+}
+
 /// Pair every directed edge with its reverse; returns per-face neighbours or a message saying
 /// what is wrong (open, non-manifold, inconsistently oriented) with one example location.
 pub(super) fn match_edges(
     vertices: &[[f64; 3]],
     faces: &[[u32; 3]],
 ) -> std::result::Result<Vec<[u32; 3]>, String> {
+    let m = match_closed(vertices, faces)?;
+    if m.nonmanifold > 0 {
+        return Err(format!(
+            "mesh is not a 2-manifold: {} edge(s) used by more than two triangles, e.g. the edge {}",
+            m.nonmanifold,
+            m.nonmanifold_example.unwrap_or_default()
+        ));
+    }
+    Ok(m.neighbors)
+}
+
+/// Pair every directed edge with its reverse. A closed triangle set (every edge used as often in
+/// each direction, so it bounds a region with a well-defined winding number) is accepted, edges
+/// used by more than two faces included; otherwise a message says what is open or
+/// inconsistently oriented, with one example location.
+// Long because: one pass over the edge buckets classifies, pairs and records examples together.
+pub(super) fn match_closed(
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+) -> std::result::Result<Matched, String> {
     // Bucket the directed edges by their smaller vertex (a counting sort, linear time), then
     // group each small bucket by the larger vertex. Payload: face * 4 + local edge index.
     let nv = vertices.len();
@@ -61,24 +94,28 @@ pub(super) fn match_edges(
                 j += 1;
             }
             let key = ((lo as u64) << 32) | bucket[i].0 as u64;
-            match j - i {
-                1 => {
+            let group = &bucket[i..j];
+            let forward = group.iter().filter(|e| dir(e.1)).count();
+            if 2 * forward != group.len() {
+                // Unbalanced: an odd count is a hole, an even one faces pointing the same way.
+                if group.len() % 2 == 1 {
                     boundary += 1;
                     ex_boundary.get_or_insert(key);
                     open_vertices.extend([lo as u32, bucket[i].0]);
+                } else {
+                    misoriented += 1;
+                    ex_misoriented.get_or_insert(key);
                 }
-                2 => {
-                    let (p, q) = (bucket[i].1, bucket[i + 1].1);
-                    if dir(p) == dir(q) {
-                        misoriented += 1;
-                        ex_misoriented.get_or_insert(key);
-                    }
-                    neighbors[(p / 4) as usize][(p % 4) as usize] = q / 4;
-                    neighbors[(q / 4) as usize][(q % 4) as usize] = p / 4;
-                }
-                _ => {
-                    nonmanifold += 1;
-                    ex_nonmanifold.get_or_insert(key);
+            } else if group.len() == 2 {
+                let (p, q) = (group[0].1, group[1].1);
+                neighbors[(p / 4) as usize][(p % 4) as usize] = q / 4;
+                neighbors[(q / 4) as usize][(q % 4) as usize] = p / 4;
+            } else {
+                nonmanifold += 1;
+                ex_nonmanifold.get_or_insert(key);
+                for (k, e) in group.iter().enumerate() {
+                    let next = group[(k + 1) % group.len()].1 / 4;
+                    neighbors[(e.1 / 4) as usize][(e.1 % 4) as usize] = next;
                 }
             }
             i = j;
@@ -88,26 +125,30 @@ pub(super) fn match_edges(
         let (a, b) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
         format!("{} - {}", fmt_point(vertices[a]), fmt_point(vertices[b]))
     };
-    if boundary > 0 || nonmanifold > 0 {
-        let example = ex_boundary.or(ex_nonmanifold).map(at).unwrap_or_default();
+    if boundary > 0 {
         let gap = ex_boundary
             .map(|key| gap_hint(vertices, &open_vertices, key))
             .unwrap_or_default();
         return Err(format!(
-            "mesh is not closed: {boundary} boundary edge(s) (used by one triangle) and {nonmanifold} \
-             non-manifold edge(s) (used by more than two), e.g. the edge {example}{gap}. buoyant needs a \
-             watertight solid: close the holes (e.g. Blender's 3D-Print toolbox or MeshLab) and export again"
+            "mesh is not closed: {boundary} boundary edge(s) (used by an odd number of \
+             triangles: a hole beside them), e.g. the edge {}{gap}. buoyant needs a watertight solid: \
+             close the holes (e.g. Blender's 3D-Print toolbox or MeshLab) and export again",
+            ex_boundary.map(at).unwrap_or_default()
         ));
     }
     if misoriented > 0 {
         return Err(format!(
-            "inconsistent orientation: {misoriented} edge(s) join two triangles facing opposite ways, \
+            "inconsistent orientation: {misoriented} edge(s) join triangles facing opposite ways, \
              e.g. the edge {}. Recalculate the normals outside (Blender: Mesh > Normals > Recalculate \
              Outside) and export again",
             ex_misoriented.map(at).unwrap_or_default()
         ));
     }
-    Ok(neighbors)
+    Ok(Matched {
+        neighbors,
+        nonmanifold,
+        nonmanifold_example: ex_nonmanifold.map(at),
+    })
 }
 
 /// How far the open edge `key` (two vertex indices) is from the nearest other open vertex, and

@@ -1,23 +1,28 @@
 //! Closed triangle meshes: reading STL (binary and ASCII) and OBJ, welding, and validation.
 //!
+//! Closed triangle meshes: reading mesh files, welding, validation, and the solid they stand for.
+//!
 //! A [`Mesh`] is guaranteed to be an indexed, closed, consistently oriented 2-manifold with outward
 //! normals (every edge shared by exactly two faces in opposite directions), with finite
-//! coordinates in millimetres and no face repeating a vertex. Several shells are allowed; a shell
-//! nested inside another one is oriented inward (a sealed void).
+//! coordinates in millimetres and no face repeating a vertex: the boundary of its solid. For a
+//! file, that solid is the region where the winding number of all the file's triangles is at
+//! least 1 ([`solid`], the one place that decides inside and outside); several shells are
+//! allowed, a shell inside solid material facing inward being a sealed void.
 //!
 //! In: a file (`.stl`, `.obj`) in some unit. Out: a [`Mesh`] in millimetres, and with [`pose`] a
 //! [`pose::PosedMesh`] (turned so the requested direction points up, lowest point at z = 0).
-//! Owns: reading, welding, validation and orientation of shells, the pose, and the primitive
-//! shapes ([`shapes`]) tests and benchmarks build from.
+//! Owns: reading, welding, validation, the solid rule (`solid`, with the exact predicates of
+//! `exact` and the contact scan of `contact`), the pose, and the primitive shapes ([`shapes`])
+//! tests and benchmarks build from.
 
+mod contact;
 mod edges;
-mod intersect;
-pub use intersect::volume6;
+mod exact;
+pub use exact::volume6;
 pub mod pose;
 mod read;
 pub mod shapes;
-mod shells;
-mod union;
+mod solid;
 mod weld;
 
 use std::path::Path;
@@ -27,7 +32,7 @@ use rayon::prelude::*;
 
 use crate::util::dsu::Dsu;
 use crate::{Error, Result};
-use edges::{drop_degenerate, fmt_point, match_edges};
+use edges::{drop_degenerate, fmt_point, match_closed};
 
 /// Length unit of the numbers in a mesh file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -138,14 +143,17 @@ pub const MAX_WELD_TOLERANCE: f64 = 1e-2;
 pub struct BuildOptions {
     /// Vertices closer than this are merged (mm); 0 merges identical positions only.
     pub weld_tolerance_mm: f64,
-    /// Test shells against each other for intersections (skipped for generated meshes).
+    /// Apply the solid rule (true, for files): scan the triangles for contacts and build the
+    /// boundary of the region of winding number >= 1. False trusts the triangles to be that
+    /// boundary already (meshes this crate generates), which then must be a 2-manifold.
     pub check_intersections: bool,
-    /// Union intersecting shells (true) or refuse them (false); only with `check_intersections`.
+    /// Resolve a set of triangles that is not already the boundary of its solid (true) or refuse
+    /// it (false, `--no-union`); only with `check_intersections`.
     pub union: bool,
 }
 
 impl BuildOptions {
-    /// Identical positions welded, shells trusted not to intersect.
+    /// Identical positions welded, the triangles trusted to bound their solid.
     pub const EXACT: BuildOptions = BuildOptions {
         weld_tolerance_mm: 0.0,
         check_intersections: false,
@@ -279,9 +287,9 @@ impl Mesh {
     }
 
     /// Build and validate a mesh from positions (mm) and triangles, welding identical vertices
-    /// only and trusting that shells do not intersect (for meshes this crate generates); `source`
-    /// names the input in errors. Degenerate triangles (a repeated vertex) are dropped and shells
-    /// that are inside-out for their nesting depth are flipped; both are reported as warnings.
+    /// only and trusting them to bound their solid (for meshes this crate generates); `source`
+    /// names the input in errors. Degenerate triangles (a repeated vertex) are dropped and a set
+    /// facing inward as a whole is turned over; both are reported as warnings.
     pub fn from_indexed(
         vertices: Vec<[f64; 3]>,
         faces: Vec<[u32; 3]>,
@@ -292,7 +300,7 @@ impl Mesh {
     }
 
     /// Build and validate a mesh from positions (mm) and triangles as `opts` asks: weld vertices
-    /// closer than a tolerance, then check shells for intersections and union them (or refuse).
+    /// closer than a tolerance, then apply the solid rule (or trust the triangles).
     pub fn build(
         vertices: Vec<[f64; 3]>,
         faces: Vec<[u32; 3]>,
@@ -332,9 +340,8 @@ impl Mesh {
         if faces.is_empty() {
             return Err(err("contains no usable triangles".into()));
         }
-        let (vertices, faces, neighbors) =
-            weld::weld_and_match(vertices, faces, opts.weld_tolerance_mm, &mut repairs)
-                .map_err(err)?;
+        let (vertices, faces) =
+            weld::weld(vertices, faces, opts.weld_tolerance_mm, &mut repairs);
         if faces.is_empty() {
             return Err(err(format!(
                 "welding vertices closer than {:.3e} mm collapsed every triangle: give a smaller \
@@ -358,8 +365,34 @@ impl Mesh {
                 "{zero_area} zero-area triangle(s) with three distinct corners kept (they carry no area)"
             ));
         }
-        let mesh = Mesh::with_neighbors(vertices, faces, neighbors);
-        let mesh = shells::resolve(mesh, opts, source, &mut repairs.warnings)?;
+        let matched = match_closed(&vertices, &faces).map_err(err)?;
+        let mesh = if opts.check_intersections {
+            solid::resolve(
+                vertices,
+                faces,
+                matched,
+                opts.union,
+                source,
+                &mut repairs.warnings,
+            )?
+        } else {
+            if matched.nonmanifold > 0 {
+                return Err(err(format!(
+                    "mesh is not a 2-manifold: {} edge(s) used by more than two triangles, e.g. \
+                     the edge {}",
+                    matched.nonmanifold,
+                    matched.nonmanifold_example.unwrap_or_default()
+                )));
+            }
+            let mut mesh = Mesh::with_neighbors(vertices, faces, matched.neighbors);
+            if mesh.volume_and_centroid().0 < 0.0 {
+                turn_over(&mut mesh.faces, &mut mesh.neighbors);
+                repairs
+                    .warnings
+                    .push("mesh was inside-out (negative volume): flipped all triangles".into());
+            }
+            mesh
+        };
         Ok((mesh, repairs))
     }
 
@@ -401,6 +434,18 @@ impl Mesh {
         let mut buf = Vec::with_capacity(84 + 50 * tris.len());
         stl_io::write_stl(&mut buf, tris.iter()).map_err(|e| Error::io(path, e))?;
         crate::util::fsutil::write_atomic(path, &buf)
+    }
+}
+
+/// Every triangle turned over, `neighbors` (per face and local edge) kept in step.
+fn turn_over(faces: &mut [[u32; 3]], neighbors: &mut [[u32; 3]]) {
+    for (f, n) in faces.iter_mut().zip(neighbors.iter_mut()) {
+        let [a, b, c] = *f;
+        *f = [a, c, b];
+        // Edges (a,b),(b,c),(c,a) become (a,c),(c,b),(b,a): local edge 0 is old 2, 1 is old 1,
+        // 2 is old 0.
+        let [n0, n1, n2] = *n;
+        *n = [n2, n1, n0];
     }
 }
 
@@ -668,17 +713,41 @@ mod tests {
     }
 
     #[test]
-    fn nested_shell_becomes_void_whatever_its_input_orientation() {
+    fn nested_shells_follow_the_winding_rule() {
+        let loaded = BuildOptions {
+            weld_tolerance_mm: 0.0,
+            check_intersections: true,
+            union: true,
+        };
+        let nested = |inward: bool| {
+            let (mut v, mut f) = cube([0.0; 3], 3.0);
+            let (v2, f2) = cube([1.0; 3], 1.0);
+            let off = v.len() as u32;
+            v.extend(v2);
+            f.extend(f2.iter().map(|t| {
+                let t = [t[0] + off, t[1] + off, t[2] + off];
+                if inward { [t[0], t[2], t[1]] } else { t }
+            }));
+            Mesh::build(v, f, Path::new("box"), &loaded).unwrap()
+        };
+        // Facing inward it is a void; facing outward it is solid inside solid (winding 2).
+        let (m, r) = nested(true);
+        assert_eq!((m.shell_count(), r.warnings.len()), (2, 0));
+        assert!((m.volume_and_centroid().0 - 26.0).abs() < 1e-9);
+        let (m, r) = nested(false);
+        assert_eq!(m.shell_count(), 1);
+        assert!((m.volume_and_centroid().0 - 27.0).abs() < 1e-9);
+        assert!(r.warnings[0].contains("1 of 2 shells bound no solid"), "{:?}", r.warnings);
+        let no_union = BuildOptions {
+            union: false,
+            ..loaded
+        };
         let (mut v, mut f) = cube([0.0; 3], 3.0);
         let (v2, f2) = cube([1.0; 3], 1.0);
-        let off = v.len() as u32;
         v.extend(v2);
-        // The inner cube comes in facing outward: it must be flipped into a void.
-        f.extend(f2.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
-        let (m, w) = Mesh::from_indexed(v, f, Path::new("box")).unwrap();
-        assert_eq!(m.shell_count(), 2);
-        assert!(w[0].contains("1 of 2 shells"), "{w:?}");
-        assert!((m.volume_and_centroid().0 - 26.0).abs() < 1e-9);
+        f.extend(f2.iter().map(|t| t.map(|x| x + 8)));
+        let e = Mesh::build(v, f, Path::new("box.stl"), &no_union).unwrap_err();
+        assert!(e.to_string().contains("--no-union"), "{e}");
     }
 
     #[test]

@@ -1,130 +1,313 @@
 //! Tolerant welding: vertices that differ by rounding noise (a CAD export's -2.7e-16 next to 0, a
 //! sphere's poles at sin(pi)) become one, so the edges on both sides of such a crack match.
+//!
+//! Vertices within the tolerance form clusters (each vertex joins the first earlier cluster
+//! centre within reach, so a cluster spans at most twice the tolerance). Inside a cluster, pairs
+//! merge closest first, each merge only if it leaves every edge at the merged vertex used by at
+//! most two triangles, once in each direction: welding closes cracks but never glues two walls
+//! that merely lie closer than the tolerance. Merging never opens a closed mesh (a collapsed
+//! triangle's two remaining edges cancel), so welding never makes a mesh worse.
 
+use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 
-use super::{Repairs, drop_degenerate, match_edges};
+use super::{Repairs, drop_degenerate, fmt_point};
+use crate::util::dsu::Dsu;
 
-/// Vertices, triangles and their edge neighbours after welding.
-type Welded = (Vec<[f64; 3]>, Vec<[u32; 3]>, Vec<[u32; 3]>);
-
-/// Merge vertices closer than `tol_mm`, drop the triangles that collapse, and match edges.
-/// Welding never turns a valid mesh into an invalid one: if the welded mesh is open or
-/// non-manifold but the unwelded one is closed, the unwelded one is kept (with a warning).
-pub(super) fn weld_and_match(
+/// Merge the vertices of each cluster closer than `tol_mm` that can be merged (see the module
+/// doc), drop the triangles that collapse, and say in `repairs` how many of each.
+pub(super) fn weld(
     vertices: Vec<[f64; 3]>,
     faces: Vec<[u32; 3]>,
     tol_mm: f64,
     repairs: &mut Repairs,
-) -> Result<Welded, String> {
+) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     // Where coordinates dwarf the tolerance, cell keys would saturate into one cell (and f64 could
     // not tell such points apart anyway): weld nothing there.
     let far = vertices
-        .iter()
-        .flatten()
-        .fold(0.0f64, |m, c| m.max(c.abs()));
-    let (map, merged) = if tol_mm > 0.0 && far / tol_mm < 1e15 {
-        cluster(&vertices, tol_mm)
-    } else {
-        (Vec::new(), 0)
-    };
-    if merged == 0 {
-        let neighbors = match_edges(&vertices, &faces)?;
-        return Ok((vertices, faces, neighbors));
+        .par_iter()
+        .map(|p| p.iter().fold(0.0f64, |m, c| m.max(c.abs())))
+        .reduce(|| 0.0, f64::max);
+    if !(tol_mm > 0.0 && far / tol_mm < 1e15) {
+        return (vertices, faces);
     }
-    let (wv, wf, collapsed) = apply(&vertices, &faces, &map);
-    match match_edges(&wv, &wf) {
-        Ok(neighbors) => {
-            repairs.welded_vertices = merged;
-            repairs.degenerate_dropped += collapsed;
-            repairs.warnings.push(format!(
-                "{merged} vertex(es) closer than {tol_mm:.3e} mm to another merged (--weld-tolerance){}",
-                if collapsed > 0 {
-                    format!(", {collapsed} triangle(s) collapsed by it dropped")
-                } else {
-                    String::new()
-                }
-            ));
-            Ok((wv, wf, neighbors))
-        }
-        Err(welded_error) => match match_edges(&vertices, &faces) {
-            Ok(neighbors) => {
-                repairs.warnings.push(format!(
-                    "welding {merged} vertex(es) closer than {tol_mm:.3e} mm would make the mesh \
-                     non-manifold, so none were merged"
-                ));
-                Ok((vertices, faces, neighbors))
+    let clusters = clusters(&vertices, tol_mm);
+    if clusters.is_empty() {
+        return (vertices, faces);
+    }
+    let (dsu, refused) = merge_clusters(&vertices, &faces, &clusters);
+    let merged: usize = clusters.iter().map(|c| c.len()).sum::<usize>()
+        - clusters
+            .iter()
+            .map(|c| {
+                let mut roots: Vec<u32> = c.iter().map(|&v| dsu.root(v)).collect();
+                roots.sort_unstable();
+                roots.dedup();
+                roots.len()
+            })
+            .sum::<usize>();
+    let (wv, wf, collapsed) = apply(&vertices, &faces, &dsu);
+    let whole = clusters.len() - refused.len();
+    if merged > 0 {
+        repairs.welded_vertices = merged;
+        repairs.degenerate_dropped += collapsed;
+        repairs.warnings.push(format!(
+            "{merged} vertex(es) closer than {tol_mm:.3e} mm to another merged (--weld-tolerance): \
+             {whole} cluster(s) merged whole{}{}",
+            if refused.is_empty() {
+                String::new()
+            } else {
+                format!(", {} in part", refused.len())
+            },
+            if collapsed > 0 {
+                format!("; {collapsed} triangle(s) collapsed by it dropped")
+            } else {
+                String::new()
             }
-            Err(_) => Err(welded_error),
-        },
+        ));
     }
+    if let Some(&first) = refused.first() {
+        repairs.warnings.push(format!(
+            "{} cluster(s) of vertices closer than {tol_mm:.3e} mm were left apart (in part or \
+             whole) because merging them would make edges non-manifold (walls that only lie \
+             close), e.g. near {}",
+            refused.len(),
+            fmt_point(vertices[first as usize])
+        ));
+    }
+    (wv, wf)
 }
 
-/// Greedy clustering in vertex order: each vertex joins the first earlier representative within
-/// `tol_mm` (by index, so the result does not depend on hashing), else becomes one itself.
-/// Representatives never merge with each other, so a cluster spans at most 2 `tol_mm`.
-/// Returns each vertex's representative and how many vertices were merged.
-fn cluster(vertices: &[[f64; 3]], tol_mm: f64) -> (Vec<u32>, usize) {
-    // Cells much larger than the tolerance: a point usually needs one cell, at most eight.
+/// Clusters of at least two vertices (indices ascending, the centre first): each vertex joins
+/// the first earlier centre within `tol_mm` (by index, so the result does not depend on
+/// hashing), else becomes a centre itself. Centres never merge with each other.
+fn clusters(vertices: &[[f64; 3]], tol_mm: f64) -> Vec<Vec<u32>> {
+    let near = close_pairs(vertices, tol_mm);
+    if near.is_empty() {
+        return Vec::new();
+    }
+    // For each vertex with company, the earlier ones within reach.
+    let mut earlier: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
+    for &(a, b) in &near {
+        earlier.entry(b).or_default().push(a);
+    }
+    let mut keys: Vec<u32> = near.iter().flat_map(|&(a, b)| [a, b]).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    let mut centre_of: FxHashMap<u32, u32> = FxHashMap::default();
+    let mut members: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
+    for v in keys {
+        let best = earlier.get(&v).and_then(|list| {
+            list.iter()
+                .copied()
+                .filter(|u| centre_of.get(u) == Some(u))
+                .min()
+        });
+        match best {
+            Some(c) => {
+                centre_of.insert(v, c);
+                members.entry(c).or_default().push(v);
+            }
+            None => {
+                centre_of.insert(v, v);
+            }
+        }
+    }
+    let mut out: Vec<Vec<u32>> = members
+        .into_iter()
+        .map(|(c, mut m)| {
+            m.insert(0, c);
+            m
+        })
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+/// Every pair of vertices (lower index first) within `tol_mm` of each other, sorted. Vertices
+/// are bucketed in cells much larger than the tolerance, sorted by cell; a point needs the cells
+/// of its neighbours only when it lies within the tolerance of its own cell's side.
+fn close_pairs(vertices: &[[f64; 3]], tol_mm: f64) -> Vec<(u32, u32)> {
     let cell = 32.0 * tol_mm;
-    let key = |x: f64| (x / cell).floor() as i64;
-    let mut head: FxHashMap<[i64; 3], u32> = FxHashMap::default();
-    head.reserve(vertices.len());
-    let mut next = vec![u32::MAX; vertices.len()];
-    let mut map = Vec::with_capacity(vertices.len());
-    let mut merged = 0;
+    let key = |p: [f64; 3]| p.map(|x| (x / cell).floor() as i64);
+    let mut keyed: Vec<([i64; 3], u32)> = vertices
+        .par_iter()
+        .enumerate()
+        .map(|(v, &p)| (key(p), v as u32))
+        .collect();
+    keyed.par_sort_unstable();
     let tol2 = tol_mm * tol_mm;
-    for (v, p) in vertices.iter().enumerate() {
-        let range = |k: usize| key(p[k] - tol_mm)..=key(p[k] + tol_mm);
-        let mut best = u32::MAX;
-        for x in range(0) {
-            for y in range(1) {
-                for z in range(2) {
-                    let mut r = head.get(&[x, y, z]).copied().unwrap_or(u32::MAX);
-                    while r != u32::MAX {
-                        let q = vertices[r as usize];
-                        let d2 = (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>();
-                        if d2 <= tol2 && r < best {
-                            best = r;
+    let close = |a: u32, b: u32| {
+        let (p, q) = (vertices[a as usize], vertices[b as usize]);
+        (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>() <= tol2
+    };
+    let mut pairs: Vec<(u32, u32)> = (0..keyed.len())
+        .into_par_iter()
+        .with_min_len(4096)
+        .flat_map_iter(|i| {
+            let (k, v) = keyed[i];
+            let p = vertices[v as usize];
+            let mut found = Vec::new();
+            // The same cell, after this entry.
+            let mut j = i + 1;
+            while j < keyed.len() && keyed[j].0 == k {
+                if close(v, keyed[j].1) {
+                    found.push((v.min(keyed[j].1), v.max(keyed[j].1)));
+                }
+                j += 1;
+            }
+            // Neighbouring cells within reach: a pair across cells is found from the lower one.
+            let lo = p.map(|x| ((x - tol_mm) / cell).floor() as i64);
+            let hi = p.map(|x| ((x + tol_mm) / cell).floor() as i64);
+            if lo != k || hi != k {
+                for x in lo[0]..=hi[0] {
+                    for y in lo[1]..=hi[1] {
+                        for z in lo[2]..=hi[2] {
+                            let c = [x, y, z];
+                            if c <= k {
+                                continue;
+                            }
+                            let s = keyed.partition_point(|e| e.0 < c);
+                            for e in keyed[s..].iter().take_while(|e| e.0 == c) {
+                                if close(v, e.1) {
+                                    found.push((v.min(e.1), v.max(e.1)));
+                                }
+                            }
                         }
-                        r = next[r as usize];
                     }
                 }
             }
-        }
-        if best == u32::MAX {
-            let slot = head
-                .entry([key(p[0]), key(p[1]), key(p[2])])
-                .or_insert(u32::MAX);
-            next[v] = *slot;
-            *slot = v as u32;
-            map.push(v as u32);
-        } else {
-            merged += 1;
-            map.push(best);
-        }
-    }
-    (map, merged)
+            found
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
 }
 
-/// The welded mesh: representatives renumbered in order, triangles remapped, collapsed ones
-/// dropped (returned count).
+/// Merges inside each cluster, closest pairs first, each only if the edges at the merged vertex
+/// stay manifold. Returns the classes and the centres of clusters left (partly) apart.
+fn merge_clusters(
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+    clusters: &[Vec<u32>],
+) -> (Dsu, Vec<u32>) {
+    let mut dsu = Dsu::new(vertices.len());
+    // Faces around each clustered vertex.
+    let mut around: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
+    for c in clusters {
+        for &v in c {
+            around.insert(v, Vec::new());
+        }
+    }
+    for (f, t) in faces.iter().enumerate() {
+        for &v in t {
+            if let Some(list) = around.get_mut(&v) {
+                list.push(f as u32);
+            }
+        }
+    }
+    let mut refused = Vec::new();
+    for c in clusters {
+        let d2 = |a: u32, b: u32| {
+            let (p, q) = (vertices[a as usize], vertices[b as usize]);
+            (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>()
+        };
+        let mut pairs: Vec<(f64, u32, u32)> = Vec::new();
+        for (i, &a) in c.iter().enumerate() {
+            for &b in &c[i + 1..] {
+                pairs.push((d2(a, b), a, b));
+            }
+        }
+        pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        let mut left_apart = false;
+        for (_, a, b) in pairs {
+            let (ra, rb) = (dsu.find(a), dsu.find(b));
+            if ra == rb {
+                continue;
+            }
+            if stays_manifold(faces, c, &around, &mut dsu, ra, rb) {
+                dsu.union(ra, rb);
+            } else {
+                left_apart = true;
+            }
+        }
+        if left_apart {
+            refused.push(c[0]);
+        }
+    }
+    (dsu, refused)
+}
+
+/// Whether merging the classes `ra` and `rb` (of cluster `cluster`) leaves every edge at the
+/// merged vertex used by at most two triangles, at most once in each direction.
+fn stays_manifold(
+    faces: &[[u32; 3]],
+    cluster: &[u32],
+    around: &FxHashMap<u32, Vec<u32>>,
+    dsu: &mut Dsu,
+    ra: u32,
+    rb: u32,
+) -> bool {
+    let mut touched: Vec<u32> = cluster
+        .iter()
+        .filter(|&&v| {
+            let r = dsu.find(v);
+            r == ra || r == rb
+        })
+        .flat_map(|v| around[v].iter().copied())
+        .collect();
+    touched.sort_unstable();
+    touched.dedup();
+    let class = |dsu: &mut Dsu, v: u32| {
+        let r = dsu.find(v);
+        if r == rb { ra } else { r }
+    };
+    // Uses of each edge (merged vertex -> other class) and back.
+    let mut uses: FxHashMap<u32, (u32, u32)> = FxHashMap::default();
+    for f in touched {
+        let t = faces[f as usize].map(|v| class(dsu, v));
+        if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
+            continue; // collapses: dropped
+        }
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if a == ra {
+                uses.entry(b).or_default().0 += 1;
+            } else if b == ra {
+                uses.entry(a).or_default().1 += 1;
+            }
+        }
+    }
+    uses.values().all(|&(out, back)| out <= 1 && back <= 1)
+}
+
+/// The welded mesh: each class at the position of its lowest vertex, renumbered in order,
+/// triangles remapped, collapsed ones dropped (returned count).
 fn apply(
     vertices: &[[f64; 3]],
     faces: &[[u32; 3]],
-    map: &[u32],
+    dsu: &Dsu,
 ) -> (Vec<[f64; 3]>, Vec<[u32; 3]>, usize) {
-    let mut index = vec![u32::MAX; vertices.len()];
+    // The lowest vertex of each class stands for it.
+    let n = vertices.len();
+    let mut lowest = vec![u32::MAX; n];
+    for v in 0..n as u32 {
+        let r = dsu.root(v) as usize;
+        lowest[r] = lowest[r].min(v);
+    }
+    let mut index = vec![u32::MAX; n];
     let mut out = Vec::new();
-    for (v, &r) in map.iter().enumerate() {
-        if r as usize == v {
-            index[v] = out.len() as u32;
+    for v in 0..n {
+        let r = dsu.root(v as u32) as usize;
+        if lowest[r] == v as u32 {
+            index[r] = out.len() as u32;
             out.push(vertices[v]);
         }
     }
     let remapped = faces
-        .iter()
-        .map(|f| f.map(|v| index[map[v as usize] as usize]))
+        .par_iter()
+        .map(|f| f.map(|v| index[dsu.root(v) as usize]))
         .collect();
     let (kept, collapsed) = drop_degenerate(remapped);
     (out, kept, collapsed)
@@ -135,7 +318,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn noise_merges_and_distinct_points_stay() {
+    fn noise_clusters_and_distinct_points_stay() {
         let v = vec![
             [0.0, 0.0, 0.0],
             [1.0, 0.0, 0.0],
@@ -143,28 +326,26 @@ mod tests {
             [1.0 + 1e-9, 0.0, 0.0],
             [0.5, 0.0, 0.0],
         ];
-        let (map, merged) = cluster(&v, 1e-6);
-        assert_eq!(map, vec![0, 1, 0, 1, 4]);
-        assert_eq!(merged, 2);
-        let (map, merged) = cluster(&v, 0.0f64.max(1e-12));
-        assert_eq!(map, vec![0, 1, 0, 3, 4]);
-        assert_eq!(merged, 1);
+        assert_eq!(clusters(&v, 1e-6), vec![vec![0, 2], vec![1, 3]]);
+        assert_eq!(clusters(&v, 1e-12), vec![vec![0, 2]]);
     }
 
     #[test]
-    fn points_across_a_cell_boundary_merge() {
+    fn points_across_a_cell_boundary_cluster() {
         // 32 * 1e-3 = 0.032 mm cells: these two straddle the boundary at 0.032.
         let v = vec![[0.0319999, 5.0, 5.0], [0.0320004, 5.0, 5.0]];
-        let (map, merged) = cluster(&v, 1e-3);
-        assert_eq!((map, merged), (vec![0, 0], 1));
+        assert_eq!(clusters(&v, 1e-3), vec![vec![0, 1]]);
+        let v = vec![[-0.0000001, -5.0, 5.0], [0.0000004, -5.0, 5.0]];
+        assert_eq!(clusters(&v, 1e-3), vec![vec![0, 1]]);
     }
 
     #[test]
     fn collapsed_triangles_are_dropped() {
         let v = vec![[0.0; 3], [1e-9, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
         let f = vec![[0, 1, 2], [0, 2, 3]];
-        let (map, _) = cluster(&v, 1e-6);
-        let (wv, wf, collapsed) = apply(&v, &f, &map);
-        assert_eq!((wv.len(), wf, collapsed), (3, vec![[0, 1, 2]], 1));
+        let mut r = Repairs::default();
+        let (wv, wf) = weld(v, f, 1e-6, &mut r);
+        assert_eq!((wv.len(), wf), (3, vec![[0, 1, 2]]));
+        assert_eq!((r.welded_vertices, r.degenerate_dropped), (1, 1));
     }
 }

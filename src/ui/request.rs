@@ -86,7 +86,9 @@ impl From<Error> for ApiError {
         let status = match &e {
             Error::Infeasible(_) => 422,
             Error::Invalid(_) | Error::Mesh { .. } => 400,
-            Error::Io { .. } | Error::Port { .. } | Error::Stream(_) => 500,
+            Error::Io { .. } | Error::Port { .. } | Error::Stream(_) | Error::Internal { .. } => {
+                500
+            }
             Error::Cancelled(_) => 409,
         };
         ApiError::new(status, e.to_string())

@@ -26,6 +26,14 @@ impl Dsu {
         x
     }
 
+    /// Representative of `x`'s set, without shortening paths (for shared, read-only use).
+    pub fn root(&self, mut x: u32) -> u32 {
+        while self.parent[x as usize] != x {
+            x = self.parent[x as usize];
+        }
+        x
+    }
+
     /// Merge the sets of `a` and `b`; returns the new representative.
     pub fn union(&mut self, a: u32, b: u32) -> u32 {
         let (mut ra, mut rb) = (self.find(a), self.find(b));

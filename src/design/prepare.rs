@@ -137,7 +137,9 @@ impl Prepared {
         )?;
         timings.lap("slice");
         let (sv, sf) = slices.to_mesh()?;
-        let (stack, _) = Mesh::from_indexed(sv, sf, Path::new("<sliced object>"))?;
+        // The stack is built from the outlines alone, so a failure here is buoyant's own.
+        let (stack, _) = Mesh::from_indexed(sv, sf, Path::new("<sliced object>"))
+            .map_err(|e| Error::internal("building the sliced object", e.to_string()))?;
         timings.lap("sliced object");
         let regions = Regions::new(&slices, opts.wall_mm, opts.overlap_mm)?;
         timings.lap("watertight regions");

@@ -289,9 +289,8 @@ fn test(cx: &Ctx, a: &Item, b: &Item, out: &mut Contacts) {
     };
     if triangles_meet(&pa, ia, xa, &pb, ib, xb) {
         out.count += 1;
-        let near = [0, 1, 2].map(|k| {
-            0.5 * (a.lo[k].max(b.lo[k]) as f64 + a.hi[k].min(b.hi[k]) as f64)
-        });
+        let near =
+            [0, 1, 2].map(|k| 0.5 * (a.lo[k].max(b.lo[k]) as f64 + a.hi[k].min(b.hi[k]) as f64));
         out.samples.push(Contact {
             faces: [a.face.min(b.face), a.face.max(b.face)],
             near,
@@ -356,8 +355,14 @@ mod tests {
         let c = |x: f64, y: f64, z: f64| cuboid([x, y, z], [x + 10.0, y + 10.0, z + 10.0]);
         // Shifted along one axis: the faces y = 0, 10 and z = 0, 10 overlap in their planes.
         assert!(count(&c(0.0, 0.0, 0.0).join(c(5.0, 0.0, 0.0))) > 0);
-        assert!(count(&c(0.0, 0.0, 0.0).join(c(10.0, 0.0, 0.0))) > 0, "touching faces");
-        assert!(count(&c(0.0, 0.0, 0.0).join(c(10.0, 10.0, 10.0))) > 0, "touching corners");
+        assert!(
+            count(&c(0.0, 0.0, 0.0).join(c(10.0, 0.0, 0.0))) > 0,
+            "touching faces"
+        );
+        assert!(
+            count(&c(0.0, 0.0, 0.0).join(c(10.0, 10.0, 10.0))) > 0,
+            "touching corners"
+        );
         assert_eq!(count(&c(0.0, 0.0, 0.0).join(c(10.5, 0.0, 0.0))), 0);
         let nested = cuboid([0.0; 3], [20.0; 3]).join(cuboid([8.0; 3], [12.0; 3]));
         assert_eq!(count(&nested), 0);

@@ -78,7 +78,10 @@ pub(crate) fn projection_axis(t: &[[f64; 3]; 3]) -> Option<(usize, i8)> {
 pub(crate) fn fan_is_flat_enough(v: [f64; 3], opposite: &[([f64; 3], [f64; 3])]) -> bool {
     let mut normal = [0.0f64; 3];
     for (a, b) in opposite {
-        let (u, w) = ([0, 1, 2].map(|k| a[k] - v[k]), [0, 1, 2].map(|k| b[k] - v[k]));
+        let (u, w) = (
+            [0, 1, 2].map(|k| a[k] - v[k]),
+            [0, 1, 2].map(|k| b[k] - v[k]),
+        );
         normal[0] += u[1] * w[2] - u[2] * w[1];
         normal[1] += u[2] * w[0] - u[0] * w[2];
         normal[2] += u[0] * w[1] - u[1] * w[0];
@@ -194,23 +197,32 @@ pub(crate) fn triangles_meet(
             let (i, j) = shared[0];
             let (a1, a2) = (a[(i + 1) % 3], a[(i + 2) % 3]);
             let (b1, b2) = (b[(j + 1) % 3], b[(j + 2) % 3]);
-            let sa = (sign(volume6(b[0], b[1], b[2], a1)), sign(volume6(b[0], b[1], b[2], a2)));
-            let sb = (sign(volume6(a[0], a[1], a[2], b1)), sign(volume6(a[0], a[1], a[2], b2)));
+            let sa = (
+                sign(volume6(b[0], b[1], b[2], a1)),
+                sign(volume6(b[0], b[1], b[2], a2)),
+            );
+            let sb = (
+                sign(volume6(a[0], a[1], a[2], b1)),
+                sign(volume6(a[0], a[1], a[2], b2)),
+            );
             return segment_meets_triangle(a1, a2, b, pb, sa)
                 || segment_meets_triangle(b1, b2, a, pa, sb);
         }
         2 => {
             // The corners left over: the one of a not shared, the one of b not shared.
-            let ka = (0..3).find(|&i| shared[..2].iter().all(|s| s.0 != i)).unwrap_or(0);
-            let kb = (0..3).find(|&j| shared[..2].iter().all(|s| s.1 != j)).unwrap_or(0);
+            let ka = (0..3)
+                .find(|&i| shared[..2].iter().all(|s| s.0 != i))
+                .unwrap_or(0);
+            let kb = (0..3)
+                .find(|&j| shared[..2].iter().all(|s| s.1 != j))
+                .unwrap_or(0);
             if volume6(a[0], a[1], a[2], b[kb]) != 0.0 {
                 return false;
             }
             let (e0, e1) = (a[shared[0].0], a[shared[1].0]);
             let axis = pa.0;
-            let side = |p: [f64; 3]| {
-                orient2(drop_axis(e0, axis), drop_axis(e1, axis), drop_axis(p, axis))
-            };
+            let side =
+                |p: [f64; 3]| orient2(drop_axis(e0, axis), drop_axis(e1, axis), drop_axis(p, axis));
             return side(a[ka]) == side(b[kb]);
         }
         _ => return true,
@@ -262,7 +274,10 @@ fn covers_perturbed(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i8 {
 /// the signed count of triangles above `p` along the vertical through `p` (perturbed
 /// symbolically in x and y, so shared edges and corners count once), counter-clockwise seen
 /// from above counting +1. For an outward-oriented closed surface it is 1 inside, 0 outside.
-pub(crate) fn winding_number<'a>(tris: impl Iterator<Item = &'a [[f64; 3]; 3]>, p: [f64; 3]) -> i32 {
+pub(crate) fn winding_number<'a>(
+    tris: impl Iterator<Item = &'a [[f64; 3]; 3]>,
+    p: [f64; 3],
+) -> i32 {
     let q = [p[0], p[1]];
     let mut w = 0;
     for t in tris {
@@ -298,17 +313,57 @@ mod tests {
     fn crossing_touching_and_apart_triangles() {
         let t = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 4.0, 0.0]];
         // Pierces t.
-        assert!(meet(t, [[1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]], NONE_A, NONE_B));
+        assert!(meet(
+            t,
+            [[1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
         // A corner resting on t's interior; an edge resting on t's edge.
-        assert!(meet(t, [[1.0, 1.0, 0.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]], NONE_A, NONE_B));
-        assert!(meet(t, [[1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [2.0, 0.0, 2.0]], NONE_A, NONE_B));
+        assert!(meet(
+            t,
+            [[1.0, 1.0, 0.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(meet(
+            t,
+            [[1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [2.0, 0.0, 2.0]],
+            NONE_A,
+            NONE_B
+        ));
         // Just above, and beside the hypotenuse.
-        assert!(!meet(t, [[1.0, 1.0, 1e-300], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]], NONE_A, NONE_B));
-        assert!(!meet(t, [[2.0, 2.0 + 1e-15, -1.0], [3.0, 3.0, 1.0], [2.5, 2.5, 1.0]], NONE_A, NONE_B));
+        assert!(!meet(
+            t,
+            [[1.0, 1.0, 1e-300], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(!meet(
+            t,
+            [[2.0, 2.0 + 1e-15, -1.0], [3.0, 3.0, 1.0], [2.5, 2.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
         // Coplanar: overlapping, touching at a corner, apart.
-        assert!(meet(t, [[1.0, 1.0, 0.0], [5.0, 1.0, 0.0], [1.0, 5.0, 0.0]], NONE_A, NONE_B));
-        assert!(meet(t, [[4.0, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]], NONE_A, NONE_B));
-        assert!(!meet(t, [[4.1, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]], NONE_A, NONE_B));
+        assert!(meet(
+            t,
+            [[1.0, 1.0, 0.0], [5.0, 1.0, 0.0], [1.0, 5.0, 0.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(meet(
+            t,
+            [[4.0, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(!meet(
+            t,
+            [[4.1, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]],
+            NONE_A,
+            NONE_B
+        ));
     }
 
     #[test]

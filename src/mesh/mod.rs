@@ -340,8 +340,7 @@ impl Mesh {
         if faces.is_empty() {
             return Err(err("contains no usable triangles".into()));
         }
-        let (vertices, faces) =
-            weld::weld(vertices, faces, opts.weld_tolerance_mm, &mut repairs);
+        let (vertices, faces) = weld::weld(vertices, faces, opts.weld_tolerance_mm, &mut repairs);
         if faces.is_empty() {
             return Err(err(format!(
                 "welding vertices closer than {:.3e} mm collapsed every triangle: give a smaller \
@@ -737,7 +736,11 @@ mod tests {
         let (m, r) = nested(false);
         assert_eq!(m.shell_count(), 1);
         assert!((m.volume_and_centroid().0 - 27.0).abs() < 1e-9);
-        assert!(r.warnings[0].contains("1 of 2 shells bound no solid"), "{:?}", r.warnings);
+        assert!(
+            r.warnings[0].contains("1 of 2 shells bound no solid"),
+            "{:?}",
+            r.warnings
+        );
         let no_union = BuildOptions {
             union: false,
             ..loaded

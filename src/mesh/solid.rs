@@ -374,8 +374,7 @@ fn mesh_gl(vertices: &[[f64; 3]], faces: impl Iterator<Item = [u32; 3]>) -> Mesh
         for v in t {
             let next = local.len() as u64;
             let slot = *local.entry(v).or_insert_with(|| {
-                gl.vert_properties
-                    .extend_from_slice(&vertices[v as usize]);
+                gl.vert_properties.extend_from_slice(&vertices[v as usize]);
                 next
             });
             gl.tri_verts.push(slot);
@@ -427,7 +426,10 @@ fn boolean(
     }
     let soup = Manifold::from_mesh_gl64_robust(&mesh_gl(vertices, faces.iter().copied()));
     if soup.status() != Status::NoError {
-        return Err(format!("the triangles could not be read ({:?})", soup.status()));
+        return Err(format!(
+            "the triangles could not be read ({:?})",
+            soup.status()
+        ));
     }
     let solid = soup.rebuild_solid(WindingRule::Positive);
     if solid.status() != Status::NoError {

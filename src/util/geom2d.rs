@@ -332,6 +332,8 @@ pub enum Fill {
     NonZero,
     /// Inside where an odd number of rings enclose the point (orientation ignored).
     EvenOdd,
+    /// Inside where the winding number is positive: the solid rule for sections of a solid.
+    Positive,
 }
 
 impl Fill {
@@ -339,6 +341,7 @@ impl Fill {
         match self {
             Fill::NonZero => i_overlay::core::fill_rule::FillRule::NonZero,
             Fill::EvenOdd => i_overlay::core::fill_rule::FillRule::EvenOdd,
+            Fill::Positive => i_overlay::core::fill_rule::FillRule::Positive,
         }
     }
 }

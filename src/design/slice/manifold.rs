@@ -1,75 +1,83 @@
 //! The stack of prisms back into one closed, outward-oriented triangle mesh: side walls, caps, and
 //! the split of edges and vertices where layers touch into a 2-manifold.
 
+use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 
-use crate::design::slice::caps::{PlanePoints, triangulate_caps};
+use crate::design::slice::refine::{self, IPt, IRings, Plane, SUB};
 use crate::design::slice::{Frame, Slices, TriMesh, cross, dot, unit};
-use crate::util::geom2d::{self, BoolOp, MultiPolygon};
+use crate::util::geom2d;
 use crate::{Error, Result};
+
+/// The stage named in internal errors of [`Slices::to_mesh`].
+const STAGE: &str = "building the layer stack";
 
 impl Slices {
     /// The stack of prisms as one closed, outward-oriented triangle mesh in the world frame (mm).
     ///
-    /// Side walls for every ring of every layer; at each interface plane the exposed caps
-    /// `A_i \ A_{i+1}` (facing +n) and `A_{i+1} \ A_i` (facing -n), triangulated by a constrained
-    /// Delaunay triangulation. Every edge of a wall or cap is split at every vertex of its plane
-    /// lying on it, so there are no T-junctions: each edge is shared by exactly two faces with
-    /// opposite directions. (The one exception is two layers touching only along an edge from
-    /// opposite sides, a non-manifold solid; there the edge has four faces, two each way.)
-    /// The enclosed volume equals [`Slices::volume_mm3`] to rounding.
+    /// Built from the outlines alone. At each interface plane the rings of the layer below and
+    /// of the layer above are split wherever they meet (exactly; see `refine`), and the exposed
+    /// caps (below only: facing +n; above only: facing -n) are triangulated with every split
+    /// edge kept. Each ring edge's wall then runs from its split at its layer's bottom plane to
+    /// its split at the top, so walls and caps share every edge: each edge has two faces with
+    /// opposite directions, or four where layers touch along an edge from opposite sides, which
+    /// are paired into a 2-manifold. The enclosed volume equals [`Slices::volume_mm3`] to the
+    /// rounding of crossing points (a fine grid 1024 times finer than the outlines').
+    ///
+    /// Every failure here is buoyant's own: an internal error naming the plane.
     pub fn to_mesh(&self) -> Result<TriMesh> {
         let n = self.len();
-        let mut mesh = MeshBuilder::default();
-        // Plane k's cap polygons and every 2D vertex lying in it.
-        let mut plane_points: Vec<PlanePoints> = Vec::with_capacity(n + 1);
-        let mut caps: Vec<(MultiPolygon, MultiPolygon)> = Vec::with_capacity(n + 1);
-        let empty: MultiPolygon = Vec::new();
-        for k in 0..=n {
-            let below = if k > 0 { &self.layers[k - 1] } else { &empty };
-            let above = if k < n { &self.layers[k] } else { &empty };
-            // The fine grid keeps new crossing points within a hair of both edges they split.
-            let up = geom2d::boolean_fine(&self.grid, below, above, BoolOp::Difference);
-            let down = geom2d::boolean_fine(&self.grid, above, below, BoolOp::Difference);
-            let mut pts = Vec::new();
-            for mp in [below, above, &up, &down] {
-                for r in geom2d::rings(mp) {
-                    pts.extend_from_slice(r);
-                }
-            }
-            plane_points.push(PlanePoints::new(pts, 4.0 * self.grid.fine_resolution_mm()));
-            caps.push((up, down));
-        }
-        // Side walls.
-        for (i, layer) in self.layers.iter().enumerate() {
+        let unit_mm = self.grid.resolution_mm() / SUB as f64;
+        let rings: Vec<IRings> = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(i, mp)| {
+                to_fine(mp, unit_mm).map_err(|m| Error::internal(STAGE, format!("layer {i}: {m}")))
+            })
+            .collect::<Result<_>>()?;
+        let empty: IRings = Vec::new();
+        let planes: Vec<Plane> = (0..=n)
+            .into_par_iter()
+            .map(|k| {
+                let below = if k > 0 { &rings[k - 1] } else { &empty };
+                let above = if k < n { &rings[k] } else { &empty };
+                refine::arrange(below, above).map_err(|m| {
+                    Error::internal(
+                        STAGE,
+                        format!("interface plane {k} (s = {:.4} mm): {m}", self.plane_mm(k)),
+                    )
+                })
+            })
+            .collect::<Result<_>>()?;
+        let mut mesh = MeshBuilder {
+            frame: self.frame,
+            unit_mm,
+            index: FxHashMap::default(),
+            vertices: Vec::new(),
+            faces: Vec::new(),
+        };
+        // Side walls: layer i's edge e from its split at plane i up to its split at plane i + 1.
+        for i in 0..n {
             let (sb, st) = (self.plane_mm(i), self.plane_mm(i + 1));
-            for ring in geom2d::rings(layer) {
+            let mut e = 0;
+            for ring in &rings[i] {
                 for j in 0..ring.len() {
                     let (a, b) = (ring[j], ring[(j + 1) % ring.len()]);
-                    let bottom = plane_points[i].split(a, b);
-                    let top = plane_points[i + 1].split(a, b);
-                    let bi: Vec<u32> = bottom
-                        .iter()
-                        .map(|p| mesh.vertex(&self.frame, i, *p, sb))
-                        .collect();
-                    let ti: Vec<u32> = top
-                        .iter()
-                        .map(|p| mesh.vertex(&self.frame, i + 1, *p, st))
-                        .collect();
+                    let bottom: Vec<IPt> = planes[i].above.chain(e).collect();
+                    let top: Vec<IPt> = planes[i + 1].below.chain(e).collect();
+                    let bi: Vec<u32> = bottom.iter().map(|p| mesh.vertex(i, *p, sb)).collect();
+                    let ti: Vec<u32> = top.iter().map(|p| mesh.vertex(i + 1, *p, st)).collect();
                     ladder(&bottom, &bi, &top, &ti, a, b, &mut mesh.faces);
+                    e += 1;
                 }
             }
         }
         // Caps.
-        for (k, (up, down)) in caps.iter().enumerate() {
-            if up.is_empty() && down.is_empty() {
-                continue;
-            }
+        for (k, plane) in planes.iter().enumerate() {
             let s = self.plane_mm(k);
-            let tris = triangulate_caps(up, down, &plane_points[k])
-                .map_err(|m| Error::Invalid(format!("interface plane {k} (s = {s:.4} mm): {m}")))?;
-            for (t, facing_up) in tris {
-                let idx = t.map(|p| mesh.vertex(&self.frame, k, p, s));
+            for &(t, facing_up) in &plane.caps {
+                let idx = t.map(|p| mesh.vertex(k, p, s));
                 mesh.faces.push(if facing_up {
                     idx
                 } else {
@@ -77,15 +85,39 @@ impl Slices {
                 });
             }
         }
-        make_manifold(&mesh.vertices, &mesh.faces)
+        make_manifold(&mesh.vertices, &mesh.faces).map_err(|m| Error::internal(STAGE, m))
     }
+}
+
+/// An outline's rings on the fine grid of `unit_mm` steps; its points are outline-grid points,
+/// so the conversion is exact (checked).
+fn to_fine(mp: &[geom2d::Polygon], unit_mm: f64) -> std::result::Result<IRings, String> {
+    let mut out = Vec::new();
+    for r in geom2d::rings(mp) {
+        let mut ring = Vec::with_capacity(r.len());
+        for p in r {
+            let q = p.map(|c| (c / unit_mm).round() as i64);
+            if q.iter().any(|c| c.abs() > refine::MAX_COORD)
+                || q[0] as f64 * unit_mm != p[0]
+                || q[1] as f64 * unit_mm != p[1]
+            {
+                return Err(format!("outline point {p:?} mm is not on the stack's grid"));
+            }
+            ring.push(q);
+        }
+        out.push(ring);
+    }
+    Ok(out)
 }
 
 /// Resolves edges shared by more than two faces (layers touching along an edge, rings touching at a
 /// vertex) into a 2-manifold: faces around such an edge are sorted by angle and paired across the
 /// solid wedges they bound, then every vertex is split into one copy per fan of faces that the
 /// pairing connects around it. Copies share their position; the solid is unchanged.
-fn make_manifold(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<TriMesh> {
+fn make_manifold(
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+) -> std::result::Result<TriMesh, String> {
     let partner = glue_edges(vertices, faces)?;
     split_vertices(vertices, faces, &partner)
 }
@@ -102,7 +134,10 @@ fn forward(faces: &[[u32; 3]], f: usize, j: usize) -> bool {
 
 /// Pairs the face slots of every edge: `partner[3 f + j]` is the (face, edge slot) glued to edge
 /// slot j of face f. Fails where an edge has an odd number of faces or faces that cannot pair.
-fn glue_edges(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<Vec<usize>> {
+fn glue_edges(
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+) -> std::result::Result<Vec<usize>, String> {
     let nf = faces.len();
     let mut edges: FxHashMap<(u32, u32), Vec<(usize, usize)>> = FxHashMap::default();
     for (f, t) in faces.iter().enumerate() {
@@ -119,14 +154,14 @@ fn glue_edges(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<Vec<usize>> {
         let list = &edges[key];
         let open = || {
             let (a, b) = (vertices[key.0 as usize], vertices[key.1 as usize]);
-            Error::Invalid(format!(
+            format!(
                 "the layer stack is not closed at edge {}-{} ({:?}-{:?} mm, {} faces)",
                 key.0,
                 key.1,
                 a,
                 b,
                 list.len()
-            ))
+            )
         };
         if list.len() == 2 {
             let ((f, i), (g, j)) = (list[0], list[1]);
@@ -199,7 +234,11 @@ fn pair_around_edge(
 }
 
 /// Splits every vertex into one copy per fan of corners that `partner` glues together around it.
-fn split_vertices(vertices: &[[f64; 3]], faces: &[[u32; 3]], partner: &[usize]) -> Result<TriMesh> {
+fn split_vertices(
+    vertices: &[[f64; 3]],
+    faces: &[[u32; 3]],
+    partner: &[usize],
+) -> std::result::Result<TriMesh, String> {
     let nf = faces.len();
     // Union the corners that meet at one vertex across glued edges.
     let mut parent: Vec<usize> = (0..3 * nf).collect();
@@ -214,9 +253,7 @@ fn split_vertices(vertices: &[[f64; 3]], faces: &[[u32; 3]], partner: &[usize]) 
         for j in 0..3 {
             let p = partner[3 * f + j];
             if p == usize::MAX {
-                return Err(Error::Invalid(
-                    "the layer stack has an unpaired edge".into(),
-                ));
+                return Err("the layer stack has an unpaired edge".into());
             }
             let (g, k) = (p / 3, p % 3);
             // Edge slot j of f runs corner j -> j+1; slot k of g runs the other way.
@@ -246,23 +283,113 @@ fn split_vertices(vertices: &[[f64; 3]], faces: &[[u32; 3]], partner: &[usize]) 
         }
         out_f.push(t);
     }
+    let out_f = separate_edges(&mut out_v, out_f, partner)?;
     Ok((out_v, out_f))
 }
 
-/// Deduplicating vertex store for [`Slices::to_mesh`]: one vertex per (plane, exact 2D point).
-#[derive(Default)]
+/// Gives each glued pair of faces beyond the first along an edge still used by more than two
+/// faces its own copy of the edge, through a new vertex at the edge's midpoint that splits both
+/// faces of the pair. Such an edge is left where layers touch along it and the fans at both of
+/// its ends are one (prisms pinching on a slab): the surface is a 2-manifold there, but its
+/// faces share the ends, so only a vertex inside the edge can tell the copies apart.
+fn separate_edges(
+    vertices: &mut Vec<[f64; 3]>,
+    faces: Vec<[u32; 3]>,
+    partner: &[usize],
+) -> std::result::Result<Vec<[u32; 3]>, String> {
+    let mut uses: FxHashMap<(u32, u32), Vec<usize>> = FxHashMap::default();
+    for (f, t) in faces.iter().enumerate() {
+        for j in 0..3 {
+            let (a, b) = (t[j], t[(j + 1) % 3]);
+            uses.entry((a.min(b), a.max(b)))
+                .or_default()
+                .push(3 * f + j);
+        }
+    }
+    let mut crowded: Vec<(&(u32, u32), &Vec<usize>)> =
+        uses.iter().filter(|(_, l)| l.len() > 2).collect();
+    if crowded.is_empty() {
+        return Ok(faces);
+    }
+    crowded.sort_unstable_by_key(|(k, _)| **k);
+    // mid[3 f + j]: the vertex splitting edge slot j of face f, if any.
+    let mut mid = vec![u32::MAX; 3 * faces.len()];
+    for (key, list) in crowded {
+        let mut slots = list.clone();
+        slots.sort_unstable();
+        let mut first = true;
+        for &s in &slots {
+            let p = partner[s];
+            if s > p {
+                continue;
+            }
+            if !slots.contains(&p) {
+                return Err(format!(
+                    "an edge glued to a face off its own edge at {:?} mm",
+                    vertices[key.0 as usize]
+                ));
+            }
+            if std::mem::take(&mut first) {
+                continue;
+            }
+            let (a, b) = (vertices[key.0 as usize], vertices[key.1 as usize]);
+            vertices.push(std::array::from_fn(|k| 0.5 * (a[k] + b[k])));
+            let m = (vertices.len() - 1) as u32;
+            mid[s] = m;
+            mid[p] = m;
+        }
+    }
+    let mut out = Vec::with_capacity(faces.len() + 8);
+    for (f, t) in faces.iter().enumerate() {
+        let m = [mid[3 * f], mid[3 * f + 1], mid[3 * f + 2]];
+        match m.iter().filter(|&&x| x != u32::MAX).count() {
+            0 => out.push(*t),
+            1 => {
+                let j = (0..3).find(|&j| m[j] != u32::MAX).unwrap_or(0);
+                let (a, b, c) = (t[j], t[(j + 1) % 3], t[(j + 2) % 3]);
+                out.push([a, m[j], c]);
+                out.push([m[j], b, c]);
+            }
+            2 => {
+                // Slots j and j + 1 split: corner b between them.
+                let j = (0..3)
+                    .find(|&j| m[j] != u32::MAX && m[(j + 1) % 3] != u32::MAX)
+                    .unwrap_or(0);
+                let (a, b, c) = (t[j], t[(j + 1) % 3], t[(j + 2) % 3]);
+                let (m1, m2) = (m[j], m[(j + 1) % 3]);
+                out.push([m1, b, m2]);
+                out.push([a, m1, m2]);
+                out.push([a, m2, c]);
+            }
+            _ => {
+                let (a, b, c) = (t[0], t[1], t[2]);
+                let (mab, mbc, mca) = (m[0], m[1], m[2]);
+                out.push([a, mab, mca]);
+                out.push([mab, b, mbc]);
+                out.push([mca, mbc, c]);
+                out.push([mab, mbc, mca]);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Deduplicating vertex store for [`Slices::to_mesh`]: one vertex per (plane, fine-grid point).
 struct MeshBuilder {
-    index: FxHashMap<(usize, u64, u64), u32>,
+    frame: Frame,
+    unit_mm: f64,
+    index: FxHashMap<(usize, i64, i64), u32>,
     vertices: Vec<[f64; 3]>,
     faces: Vec<[u32; 3]>,
 }
 
 impl MeshBuilder {
-    fn vertex(&mut self, frame: &Frame, plane: usize, p: [f64; 2], s: f64) -> u32 {
-        let key = (plane, p[0].to_bits(), p[1].to_bits());
+    fn vertex(&mut self, plane: usize, p: IPt, s: f64) -> u32 {
+        let (frame, unit_mm) = (self.frame, self.unit_mm);
         let vertices = &mut self.vertices;
-        *self.index.entry(key).or_insert_with(|| {
-            vertices.push(frame.to_world(p, s));
+        *self.index.entry((plane, p[0], p[1])).or_insert_with(|| {
+            let uv = [p[0] as f64 * unit_mm, p[1] as f64 * unit_mm];
+            vertices.push(frame.to_world(uv, s));
             (vertices.len() - 1) as u32
         })
     }
@@ -270,16 +397,16 @@ impl MeshBuilder {
 
 /// Triangulates one wall strip: bottom chain and top chain both run from `a` to `b`.
 fn ladder(
-    bottom: &[[f64; 2]],
+    bottom: &[IPt],
     bi: &[u32],
-    top: &[[f64; 2]],
+    top: &[IPt],
     ti: &[u32],
-    a: [f64; 2],
-    b: [f64; 2],
+    a: IPt,
+    b: IPt,
     faces: &mut Vec<[u32; 3]>,
 ) {
-    let d = [b[0] - a[0], b[1] - a[1]];
-    let param = |p: [f64; 2]| (p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1];
+    let d = [(b[0] - a[0]) as i128, (b[1] - a[1]) as i128];
+    let param = |p: IPt| (p[0] - a[0]) as i128 * d[0] + (p[1] - a[1]) as i128 * d[1];
     let (mut i, mut j) = (0, 0);
     while i + 1 < bottom.len() || j + 1 < top.len() {
         let advance_bottom = if i + 1 >= bottom.len() {
@@ -304,7 +431,7 @@ mod tests {
     use super::*;
     use crate::design::slice::slice;
     use crate::design::slice::tests::{assert_closed_oriented, box_mesh, load_stl, mesh_volume};
-    use crate::util::geom2d::Polygon;
+    use crate::util::geom2d::{MultiPolygon, Polygon};
 
     fn check_stack(
         v: &[[f64; 3]],

@@ -6,8 +6,8 @@
 //! [`Slices::to_mesh`] turns the stack of prisms back into one closed, oriented triangle mesh, so
 //! the hydrostatics can be run on the object that is actually built rather than on the input mesh.
 
-mod caps;
 mod manifold;
+mod refine;
 mod section;
 
 use crate::util::geom2d::{self, Fill, Grid, MultiPolygon};

@@ -55,7 +55,8 @@ pub(super) fn sections(
         let eps = 0.25 * grid.resolution_mm();
         let loops: Vec<Vec<[f64; 2]>> = loops.iter().map(|r| drop_collinear(r, eps)).collect();
         let refs: Vec<&[[f64; 2]]> = loops.iter().map(Vec::as_slice).collect();
-        layers.push(geom2d::normalize(grid, &refs, Fill::NonZero));
+        // The solid is where the winding number is positive (see `mesh`); a section inherits it.
+        layers.push(geom2d::normalize(grid, &refs, Fill::Positive));
     }
     Ok(layers)
 }

@@ -44,8 +44,11 @@ fn analyze_refuses_negative_scientific_values_with_its_own_message() {
             ),
             ("--fluid-density -1e-3", "-0.001 must be a positive density"),
             ("--weld-tolerance -1e-6", "-0.000001 must be a fraction"),
-            ("--max-file-size -1", "'-1': give a positive size"),
-            ("--max-file-size -1K", "'-1K': give a positive size"),
+            ("--max-file-size -1", "'-1': give a size of at least 1 byte"),
+            (
+                "--max-file-size -1K",
+                "'-1K': give a size of at least 1 byte",
+            ),
             (
                 "--height -2E+1",
                 "--height -20 must be a positive length in mm",

@@ -57,7 +57,17 @@ fn analyze(file: &Path) -> (ExitStatus, String, Duration) {
         if start.elapsed() > HANG {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("{} hung: killed after {HANG:?}", file.display());
+            // Keep the file for the report (the test's folder goes with the panic).
+            let keep = std::env::temp_dir().join(format!(
+                "buoyant-fuzz-hung-{}",
+                file.file_name().unwrap_or_default().to_string_lossy()
+            ));
+            let _ = std::fs::copy(file, &keep);
+            panic!(
+                "{} hung: killed after {HANG:?}, kept as {}",
+                file.display(),
+                keep.display()
+            );
         }
         std::thread::sleep(Duration::from_millis(2));
     };

@@ -271,7 +271,7 @@ fn a_tolerance_out_of_range_is_refused_with_the_fix() {
     let dir: &Path = out;
     for (v, want) in [
         ("-0.01", "must be a length in mm >= 0"),
-        ("NaN", "must be a length in mm >= 0"),
+        ("NaN", "must be a finite number"),
         (
             "0.05",
             "above 0.0375 mm, a quarter of the kerf (0.15 mm) of machine generic-grbl-diode",

@@ -245,7 +245,7 @@ pub(crate) fn triangles_meet(
 /// Whether the projected triangle (a, b, c) covers `q` perturbed by (eps, eps^2), eps -> 0+, and
 /// with which sign (+1 counter-clockwise, -1 clockwise, 0 not covered). The perturbation puts
 /// `q` on no edge or corner, so triangles sharing an edge never both or neither count it.
-fn covers_perturbed(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i8 {
+pub(crate) fn covers_perturbed(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i8 {
     let k = |p: [f64; 2]| robust::Coord { x: p[0], y: p[1] };
     let o = sign(robust::orient2d(k(a), k(b), k(c)));
     if o == 0 {
@@ -293,6 +293,19 @@ pub(crate) fn winding_number<'a>(
         }
     }
     w
+}
+
+/// [`winding_number`] counted along the downward ray from `p` instead: for a set closed except
+/// on a plane above `p` (a cavity without its cap on the water plane), whose triangles the
+/// downward ray never meets.
+pub(crate) fn winding_number_below<'a>(
+    tris: impl Iterator<Item = &'a [[f64; 3]; 3]>,
+    p: [f64; 3],
+) -> i32 {
+    // Mirrored in z (and so turned over), the downward ray is the upward one.
+    let m = |v: [f64; 3]| [v[0], v[1], -v[2]];
+    let mirrored: Vec<[[f64; 3]; 3]> = tris.map(|t| [m(t[0]), m(t[2]), m(t[1])]).collect();
+    winding_number(mirrored.iter(), m(p))
 }
 
 #[cfg(test)]

@@ -19,6 +19,7 @@ mod contact;
 mod edges;
 mod exact;
 pub use exact::volume6;
+pub(crate) use exact::{covers_perturbed, winding_number_below};
 pub mod pose;
 mod read;
 pub mod shapes;
@@ -111,7 +112,7 @@ pub fn parse_file_size(s: &str) -> Result<u64> {
     let t = s.trim();
     let bad = || {
         Error::Invalid(format!(
-            "--max-file-size '{s}': give a positive size in bytes or with a K, M or G suffix, e.g. 4G"
+            "--max-file-size '{s}': give a size of at least 1 byte, in bytes or with a K, M or G suffix, e.g. 4G"
         ))
     };
     let (num, mult) = match t.char_indices().last() {
@@ -127,7 +128,10 @@ pub fn parse_file_size(s: &str) -> Result<u64> {
         _ => (t, 1),
     };
     match num.trim().parse::<f64>() {
-        Ok(v) if v > 0.0 && v * (mult as f64) < u64::MAX as f64 => Ok((v * mult as f64) as u64),
+        // Below one byte (0.5) would read as 0: refuse it rather than every file.
+        Ok(v) if v * (mult as f64) >= 1.0 && v * (mult as f64) < u64::MAX as f64 => {
+            Ok((v * mult as f64) as u64)
+        }
         _ => Err(bad()),
     }
 }
@@ -137,6 +141,10 @@ pub const MAX_TRIANGLES: usize = (u32::MAX / 4) as usize;
 
 /// Largest `--weld-tolerance` (fraction of the diagonal): beyond it welding erases real detail.
 pub const MAX_WELD_TOLERANCE: f64 = 1e-2;
+
+/// The warning for a mesh whose triangles face inward as a whole.
+const INSIDE_OUT: &str = "mesh was inside-out (negative volume: its triangles face inward as a whole): \
+                          all of them turned over";
 
 /// How [`Mesh::build`] turns positions and triangles into a mesh.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -386,9 +394,7 @@ impl Mesh {
             let mut mesh = Mesh::with_neighbors(vertices, faces, matched.neighbors);
             if mesh.volume_and_centroid().0 < 0.0 {
                 turn_over(&mut mesh.faces, &mut mesh.neighbors);
-                repairs
-                    .warnings
-                    .push("mesh was inside-out (negative volume): flipped all triangles".into());
+                repairs.warnings.push(INSIDE_OUT.into());
             }
             mesh
         };
@@ -446,81 +452,6 @@ fn turn_over(faces: &mut [[u32; 3]], neighbors: &mut [[u32; 3]]) {
         let [n0, n1, n2] = *n;
         *n = [n2, n1, n0];
     }
-}
-
-/// Winding number of `p` against a closed triangle set, counted along the vertical ray from `p`
-/// (upward when `up`, else downward). Points on shared edges and vertices are counted once by a
-/// half-open (top-left) rule, so a closed surface gives an exact integer.
-pub(crate) fn vertical_winding(
-    tris: impl Iterator<Item = [[f64; 3]; 3]>,
-    p: [f64; 3],
-    up: bool,
-) -> i32 {
-    let q = [p[0], p[1]];
-    let mut w = 0;
-    for t in tris {
-        let s = covers_point(t, q);
-        if s == 0 {
-            continue;
-        }
-        let z = plane_z(t, q);
-        if (up && z > p[2]) || (!up && z < p[2]) {
-            w += s;
-        }
-    }
-    if up { w } else { -w }
-}
-
-/// +1 / -1 when the triangle, projected on the xy plane, covers `q` counter-clockwise / clockwise
-/// (top-left rule: shared edges and vertices belong to exactly one of the triangles meeting there).
-pub(crate) fn covers_point(t: [[f64; 3]; 3], q: [f64; 2]) -> i32 {
-    covers(
-        [t[0][0], t[0][1]],
-        [t[1][0], t[1][1]],
-        [t[2][0], t[2][1]],
-        q,
-    )
-}
-
-/// Height over `q` of the plane through triangle `t` (which must not be vertical).
-pub(crate) fn plane_z(t: [[f64; 3]; 3], q: [f64; 2]) -> f64 {
-    let (a, b, c) = ([t[0][0], t[0][1]], [t[1][0], t[1][1]], [t[2][0], t[2][1]]);
-    let d = orient(a, b, c);
-    let (wa, wb, wc) = (
-        orient(b, c, q) / d,
-        orient(c, a, q) / d,
-        orient(a, b, q) / d,
-    );
-    wa * t[0][2] + wb * t[1][2] + wc * t[2][2]
-}
-
-/// Twice the signed area of (a, b, p), computed in a canonical vertex order so that swapping a and
-/// b gives exactly the negated value (needed for consistent shared-edge decisions).
-fn orient(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
-    let raw =
-        |u: [f64; 2], v: [f64; 2]| (v[0] - u[0]) * (p[1] - u[1]) - (v[1] - u[1]) * (p[0] - u[0]);
-    if (a[0], a[1]) <= (b[0], b[1]) {
-        raw(a, b)
-    } else {
-        -raw(b, a)
-    }
-}
-
-/// +1 / -1 when the counter-clockwise / clockwise projected triangle covers q, by the top-left rule.
-fn covers(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i32 {
-    let o = orient(a, b, c);
-    if o == 0.0 {
-        return 0;
-    }
-    let (a, b, c, s) = if o > 0.0 { (a, b, c, 1) } else { (a, c, b, -1) };
-    for (u, v) in [(a, b), (b, c), (c, a)] {
-        let e = orient(u, v, q);
-        let top_left = (u[1] == v[1] && v[0] < u[0]) || v[1] < u[1];
-        if e < 0.0 || (e == 0.0 && !top_left) {
-            return 0;
-        }
-    }
-    s
 }
 
 /// The vertices some triangle uses, renumbered in order, and how many were left out. Indices out
@@ -684,7 +615,7 @@ mod tests {
         assert_eq!(parse_file_size("2G").unwrap(), DEFAULT_MAX_FILE_BYTES);
         assert_eq!(parse_file_size("1.5k").unwrap(), 1536);
         assert_eq!(parse_file_size(" 100 ").unwrap(), 100);
-        for bad in ["", "0", "-1M", "3X", "G", "1e30G"] {
+        for bad in ["", "0", "0.5", "-1M", "3X", "G", "1e30G"] {
             assert!(parse_file_size(bad).is_err(), "{bad}");
         }
     }
@@ -788,12 +719,16 @@ mod tests {
     fn winding_counts_shared_edges_once() {
         let (v, f) = cube([0.0; 3], 1.0);
         let (m, _) = Mesh::from_indexed(v, f, Path::new("c")).unwrap();
-        let tris = || (0..m.faces().len()).map(|i| m.triangle(i));
+        let tris: Vec<[[f64; 3]; 3]> = (0..m.faces().len()).map(|i| m.triangle(i)).collect();
         // The vertical line through the face diagonal hits shared edges exactly.
-        assert_eq!(vertical_winding(tris(), [0.5, 0.5, 0.5], true), 1);
-        assert_eq!(vertical_winding(tris(), [0.5, 0.5, 0.5], false), 1);
-        assert_eq!(vertical_winding(tris(), [0.25, 0.75, 0.5], true), 1);
-        assert_eq!(vertical_winding(tris(), [0.5, 0.5, 1.5], false), 0);
-        assert_eq!(vertical_winding(tris(), [1.5, 0.5, 0.5], true), 0);
+        for (p, w) in [
+            ([0.5, 0.5, 0.5], 1),
+            ([0.25, 0.75, 0.5], 1),
+            ([0.5, 0.5, 1.5], 0),
+            ([1.5, 0.5, 0.5], 0),
+        ] {
+            assert_eq!(exact::winding_number(tris.iter(), p), w, "{p:?}");
+            assert_eq!(exact::winding_number_below(tris.iter(), p), w, "{p:?}");
+        }
     }
 }

@@ -53,11 +53,7 @@ pub(super) fn resolve(
     let total = signed_volume(&vertices, &faces);
     if total < 0.0 {
         turn_over(&mut faces, &mut matched.neighbors);
-        warnings.push(
-            "the triangles face inward as a whole (negative volume): all of them were turned \
-             over"
-                .into(),
-        );
+        warnings.push(super::INSIDE_OUT.into());
     }
     let shells = Shells::of(&vertices, &faces, &matched.neighbors);
     let contacts = contact::scan(&vertices, &faces);
@@ -383,8 +379,11 @@ fn mesh_gl(vertices: &[[f64; 3]], faces: impl Iterator<Item = [u32; 3]>) -> Mesh
     gl
 }
 
+/// Positions (mm) and triangles.
+type Soup = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+
 /// Positions (mm) and triangles of a Manifold result.
-fn soup_of(m: &Manifold) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+fn soup_of(m: &Manifold) -> Soup {
     let gl = m.get_mesh_gl64(-1);
     let np = (gl.num_prop as usize).max(3);
     let vertices = gl
@@ -408,7 +407,7 @@ fn boolean(
     faces: &[[u32; 3]],
     shells: &Shells,
     plain_union: bool,
-) -> std::result::Result<(Vec<[f64; 3]>, Vec<[u32; 3]>), String> {
+) -> std::result::Result<Soup, String> {
     if plain_union {
         let parts: Vec<Manifold> = shells
             .faces_of

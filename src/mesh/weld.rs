@@ -35,7 +35,7 @@ pub(super) fn weld(
     if clusters.is_empty() {
         return (vertices, faces);
     }
-    let (dsu, refused) = merge_clusters(&vertices, &faces, &clusters);
+    let (dsu, refused, crowded) = merge_clusters(&vertices, &faces, &clusters);
     let merged: usize = clusters.iter().map(|c| c.len()).sum::<usize>()
         - clusters
             .iter()
@@ -47,7 +47,7 @@ pub(super) fn weld(
             })
             .sum::<usize>();
     let (wv, wf, collapsed) = apply(&vertices, &faces, &dsu);
-    let whole = clusters.len() - refused.len();
+    let whole = clusters.len() - refused.len() - crowded.len();
     if merged > 0 {
         repairs.welded_vertices = merged;
         repairs.degenerate_dropped += collapsed;
@@ -66,10 +66,19 @@ pub(super) fn weld(
             }
         ));
     }
+    if let Some(&first) = crowded.first() {
+        repairs.warnings.push(format!(
+            "{} cluster(s) of more than {MAX_CLUSTER} vertices within {tol_mm:.3e} mm of each other \
+             were left apart: that is detail, not rounding noise; give a smaller --weld-tolerance \
+             to weld there, e.g. near {}",
+            crowded.len(),
+            fmt_point(vertices[first as usize])
+        ));
+    }
     if let Some(&first) = refused.first() {
         repairs.warnings.push(format!(
             "{} cluster(s) of vertices closer than {tol_mm:.3e} mm were left apart (in part or \
-             whole) because merging them would make edges non-manifold (walls that only lie \
+             whole) because merging them would make the mesh non-manifold (walls that only lie \
              close), e.g. near {}",
             refused.len(),
             fmt_point(vertices[first as usize])
@@ -185,13 +194,19 @@ fn close_pairs(vertices: &[[f64; 3]], tol_mm: f64) -> Vec<(u32, u32)> {
     pairs
 }
 
-/// Merges inside each cluster, closest pairs first, each only if the edges at the merged vertex
-/// stay manifold. Returns the classes and the centres of clusters left (partly) apart.
+/// Most vertices in a cluster that welding merges pair by pair: noise makes pairs and small stars,
+/// so a bigger cluster (its pairs would cost O(n^2)) merges whole (a pole of many copies) or not
+/// at all (a tolerance too coarse for the model).
+const MAX_CLUSTER: usize = 64;
+
+/// Merges inside each cluster, closest pairs first, each only if the mesh stays manifold at the
+/// merged vertex. Returns the classes, the centres of clusters left (partly) apart, and those of
+/// clusters too big to try.
 fn merge_clusters(
     vertices: &[[f64; 3]],
     faces: &[[u32; 3]],
     clusters: &[Vec<u32>],
-) -> (Dsu, Vec<u32>) {
+) -> (Dsu, Vec<u32>, Vec<u32>) {
     let mut dsu = Dsu::new(vertices.len());
     // Faces around each clustered vertex.
     let mut around: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
@@ -208,7 +223,21 @@ fn merge_clusters(
         }
     }
     let mut refused = Vec::new();
+    let mut crowded = Vec::new();
     for c in clusters {
+        if c.len() > MAX_CLUSTER {
+            // A pole of many copies merges whole; anything else is left as it is.
+            let mut group: Vec<u32> = c.iter().map(|&v| dsu.find(v)).collect();
+            group.dedup();
+            if stays_manifold(faces, c, &around, &mut dsu, &group) {
+                for &r in &group[1..] {
+                    dsu.union(group[0], r);
+                }
+            } else {
+                crowded.push(c[0]);
+            }
+            continue;
+        }
         let d2 = |a: u32, b: u32| {
             let (p, q) = (vertices[a as usize], vertices[b as usize]);
             (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>()
@@ -226,7 +255,7 @@ fn merge_clusters(
             if ra == rb {
                 continue;
             }
-            if stays_manifold(faces, c, &around, &mut dsu, ra, rb) {
+            if stays_manifold(faces, c, &around, &mut dsu, &[ra, rb]) {
                 dsu.union(ra, rb);
             } else {
                 left_apart = true;
@@ -236,40 +265,41 @@ fn merge_clusters(
             refused.push(c[0]);
         }
     }
-    (dsu, refused)
+    (dsu, refused, crowded)
 }
 
-/// Whether merging the classes `ra` and `rb` (of cluster `cluster`) leaves every edge at the
-/// merged vertex used by at most two triangles, at most once in each direction.
+/// Whether merging the classes `group` (roots, of cluster `cluster`) keeps the mesh manifold at the
+/// merged vertex: every edge there used by at most two triangles, at most once in each direction,
+/// and never two closed stars pinched into one vertex (two separate walls that only lie close;
+/// the vertices beside a crack have open stars).
 fn stays_manifold(
     faces: &[[u32; 3]],
     cluster: &[u32],
     around: &FxHashMap<u32, Vec<u32>>,
     dsu: &mut Dsu,
-    ra: u32,
-    rb: u32,
+    group: &[u32],
 ) -> bool {
+    let ra = group[0];
     let mut touched: Vec<u32> = cluster
         .iter()
-        .filter(|&&v| {
-            let r = dsu.find(v);
-            r == ra || r == rb
-        })
+        .filter(|&&v| group.contains(&dsu.find(v)))
         .flat_map(|v| around[v].iter().copied())
         .collect();
     touched.sort_unstable();
     touched.dedup();
-    let class = |dsu: &mut Dsu, v: u32| {
-        let r = dsu.find(v);
-        if r == rb { ra } else { r }
-    };
+    // Each touched triangle in classes, before the merge (the centre ra or rb) and after (ra).
+    let before: Vec<[u32; 3]> = touched
+        .iter()
+        .map(|&f| faces[f as usize].map(|v| dsu.find(v)))
+        .collect();
+    let after: Vec<[u32; 3]> = before
+        .iter()
+        .map(|t| t.map(|c| if group.contains(&c) { ra } else { c }))
+        .filter(|t| t[0] != t[1] && t[1] != t[2] && t[2] != t[0])
+        .collect();
     // Uses of each edge (merged vertex -> other class) and back.
     let mut uses: FxHashMap<u32, (u32, u32)> = FxHashMap::default();
-    for f in touched {
-        let t = faces[f as usize].map(|v| class(dsu, v));
-        if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
-            continue; // collapses: dropped
-        }
+    for t in &after {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
             if a == ra {
@@ -279,7 +309,25 @@ fn stays_manifold(
             }
         }
     }
-    uses.values().all(|&(out, back)| out <= 1 && back <= 1)
+    // Merging may collapse slivers along a crack, never everything around the vertex.
+    if uses.is_empty() || !uses.values().all(|&(out, back)| out <= 1 && back <= 1) {
+        return false;
+    }
+    // Two closed stars would pinch into one vertex; a crack's vertices have open ones.
+    group.iter().filter(|&&r| closed_star(&before, r)).count() <= 1
+}
+
+/// Whether the triangles `tris` around the vertex class `centre` close around it: each edge there
+/// used once in each direction (an open star has a crack or hole beside it).
+fn closed_star(tris: &[[u32; 3]], centre: u32) -> bool {
+    let mut uses: FxHashMap<u32, (u32, u32)> = FxHashMap::default();
+    for t in tris {
+        if let Some(k) = t.iter().position(|&c| c == centre) {
+            uses.entry(t[(k + 1) % 3]).or_default().0 += 1;
+            uses.entry(t[(k + 2) % 3]).or_default().1 += 1;
+        }
+    }
+    !uses.is_empty() && uses.values().all(|&u| u == (1, 1))
 }
 
 /// The welded mesh: each class at the position of its lowest vertex, renumbered in order,

@@ -13,7 +13,7 @@
 
 use serde::Serialize;
 
-use crate::mesh::{Mesh, add, bounds_of, det3, sub, vertical_winding};
+use crate::mesh::{Mesh, add, bounds_of, det3, sub, winding_number_below};
 use crate::util::dsu::Dsu;
 
 /// The waterplane: the section of the displaced region at the water surface, cavity openings included.
@@ -413,7 +413,7 @@ impl<'a> Cut<'a> {
                 let tris =
                     cavity_cache[cv].get_or_insert_with(|| self.component_tris(clip, labels, cv));
                 // Downward rays never meet the cavity's cap, which lies on the water plane above.
-                if vertical_winding(tris.iter().copied(), probe, false) != 0 {
+                if winding_number_below(tris.iter(), probe) != 0 {
                     enclosed = true;
                     break;
                 }

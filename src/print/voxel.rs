@@ -55,11 +55,12 @@ impl VoxelGrid {
                         origin[0] + (i as f64 + 0.5) * size_mm,
                         origin[1] + (j as f64 + 0.5) * size_mm,
                     ];
-                    let s = crate::mesh::covers_point(t, q);
+                    let xy = t.map(|v| [v[0], v[1]]);
+                    let s = crate::mesh::covers_perturbed(xy[0], xy[1], xy[2], q) as i32;
                     if s == 0 {
                         continue;
                     }
-                    let z = crate::mesh::plane_z(t, q);
+                    let z = plane_z(t, q);
                     // A face seen counter-clockwise from above faces up: leaving the solid upward.
                     crossings[i * ny + j].push((z, -s));
                 }
@@ -232,6 +233,20 @@ pub fn point_triangle_dist2(p: [f64; 3], t: [[f64; 3]; 3]) -> f64 {
         a[1] + ab[1] * v + ac[1] * w,
         a[2] + ab[2] * v + ac[2] * w,
     ])
+}
+
+/// Height over `q` (mm) of the plane through triangle `t`, which covers `q` seen from above.
+fn plane_z(t: [[f64; 3]; 3], q: [f64; 2]) -> f64 {
+    let o = |a: [f64; 3], b: [f64; 3], p: [f64; 2]| {
+        (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+    };
+    let d = o(t[0], t[1], [t[2][0], t[2][1]]);
+    let (wa, wb, wc) = (
+        o(t[1], t[2], q) / d,
+        o(t[2], t[0], q) / d,
+        o(t[0], t[1], q) / d,
+    );
+    wa * t[0][2] + wb * t[1][2] + wc * t[2][2]
 }
 
 #[cfg(test)]

@@ -280,7 +280,12 @@ fn a_tolerance_out_of_range_is_refused_with_the_fix() {
         let o = run(&["layout", dir.to_str().unwrap(), "--tolerance", v]);
         assert!(!o.status.success(), "--tolerance {v} accepted");
         let e = err(&o);
-        assert!(e.contains(&format!("--tolerance {v}:")), "{e}");
+        // Values that are not numbers are refused by the flag parser, quoting them.
+        let named = format!("--tolerance {v}:");
+        assert!(
+            e.contains(&named) || e.contains(&format!("--tolerance '{v}'")),
+            "{e}"
+        );
         assert!(e.contains(want), "--tolerance {v}: {e}");
     }
     // `make` refuses before the design stage.

@@ -144,8 +144,8 @@ const MAX_LAYERS: usize = 100_000;
 /// Slices a closed, outward-oriented triangle mesh (mm) into layers of `thickness_mm` along `dir`.
 ///
 /// `vertices` and `faces` are in the posed world frame. Errors: a non-finite or out-of-range input,
-/// a non-positive thickness, a flat mesh, or a cross-section that does not close (the mesh is open;
-/// the message names the layer and the mesh edge).
+/// a non-positive thickness, a flat mesh, or a cross-section that does not close (an internal
+/// error: meshes reach the slicer closed; the message names the layer and the mesh edge).
 pub fn slice(
     vertices: &[[f64; 3]],
     faces: &[[u32; 3]],

@@ -42,12 +42,16 @@ pub(super) fn sections(
     let segs = pieces(faces, s, uv, planes);
     let mut layers = Vec::with_capacity(planes.n);
     for (i, layer_segs) in segs.iter().enumerate() {
+        // Every mesh reaching the slicer is a validated closed solid, so this is buoyant's fault.
         let loops = chain(layer_segs).map_err(|(a, b)| {
-            Error::Invalid(format!(
-                "layer {i} (mid-plane s = {:.4} mm): the cross-section does not close at mesh edge {a}-{b}; \
-                 the mesh is not closed",
-                planes.mid(i)
-            ))
+            Error::internal(
+                "slicing",
+                format!(
+                    "layer {i} (mid-plane s = {:.4} mm): the cross-section does not close at mesh \
+                     edge {a}-{b}: the mesh given to the slicer is not closed",
+                    planes.mid(i)
+                ),
+            )
         })?;
         // Points within a fraction of a grid step of their neighbours' chord carry no shape that
         // snapping keeps, but land on different grid points in every layer: on a vertical wall

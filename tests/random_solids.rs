@@ -110,7 +110,24 @@ fn ten_touching_boxes_design_at_every_waterline_and_pose() {
         );
         assert!(!e.contains("internal error"), "{e}");
     }
-    // Every axis up, each a hair off as `explore --orientations` hands them out.
+    // The poses `explore --orientations` ranks (7 of 8 failed before) and every axis up, each a
+    // hair off as explore hands them out.
+    let out = dir.path().join("explore");
+    let o = common::run_here(&[
+        "explore",
+        f.to_str().unwrap(),
+        "--orientations",
+        "8",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let v = common::json(&o);
+    let poses = v["orientations"].as_array().expect("orientations");
+    assert_eq!(poses.len(), 8, "{v}");
+    for p in poses {
+        assert!(p["error"].is_null(), "{p}");
+    }
     for up in axes_off_by(3e-7) {
         prepare(&f, up, 3.175).unwrap_or_else(|e| panic!("up {up:?}: {e}"));
     }

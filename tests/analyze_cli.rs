@@ -324,10 +324,10 @@ fn bad_inputs_give_clear_errors() {
         &["bad.stl", "ASCII STL"],
     );
 
-    let ply = write(d, "model.ply", b"ply\n");
+    let off = write(d, "model.off", b"OFF\n");
     expect_error(
-        &["analyze", &ply, "--waterline", "1"],
-        &["model.ply", "unknown mesh extension '.ply'", ".obj"],
+        &["analyze", &off, "--waterline", "1"],
+        &["model.off", "unknown mesh extension '.off'", ".3mf", ".ply"],
     );
 
     let missing = d.join("nope.stl");

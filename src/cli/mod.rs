@@ -113,7 +113,7 @@ pub(crate) enum Command {
 /// The mesh and its floating pose, shared by the commands that read a model.
 #[derive(Args, Clone)]
 pub(crate) struct PoseArgs {
-    /// Mesh file: .stl (binary or ASCII) or .obj.
+    /// Mesh file: .stl (binary or ASCII), .3mf, .obj or .ply (ASCII or binary).
     pub(crate) mesh: PathBuf,
     /// Unit of the numbers in the mesh file: mm, cm, m or in.
     #[arg(long, default_value = "mm")]
@@ -532,7 +532,7 @@ pub(crate) struct VerifyArgs {
 
 #[derive(Args)]
 pub(crate) struct UiArgs {
-    /// Mesh file to start with (.stl or .obj); the page can upload another.
+    /// Mesh file to start with (.stl, .3mf, .obj or .ply); the page can upload another.
     pub(crate) mesh: Option<PathBuf>,
     /// Output folder: uploads, design.json, sheets and G-code are written there.
     #[arg(long, default_value = "buoyant-ui")]

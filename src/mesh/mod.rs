@@ -514,8 +514,9 @@ fn drop_unused(
     (kept, faces, unused)
 }
 
-/// Read a mesh file (STL binary/ASCII or OBJ), convert it to millimetres, weld close vertices,
-/// validate it and union intersecting shells, as `opts` asks.
+/// Read a mesh file (STL binary/ASCII, OBJ, PLY or 3MF), convert it to millimetres (from
+/// `--units`, or the unit a 3MF declares), weld close vertices, validate it and union
+/// intersecting shells, as `opts` asks.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
     // Flags first: a bad tolerance must not wait for a 2 GB file to be read.
     if !(0.0..=MAX_WELD_TOLERANCE).contains(&opts.weld_tolerance) {
@@ -526,7 +527,20 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
         )));
     }
     let raw = read::read(path, opts.max_file_bytes)?;
-    let k = opts.units.mm_per_unit();
+    let mut notes = raw.notes;
+    // A 3MF states its unit and its positions arrive in mm: --units must not scale them again.
+    let k = match raw.declared_unit {
+        Some(u) => {
+            if opts.units != Units::Mm {
+                notes.push(format!(
+                    "--units ignored: the file declares its unit ({})",
+                    u.name
+                ));
+            }
+            1.0
+        }
+        None => opts.units.mm_per_unit(),
+    };
     let vertices: Vec<[f64; 3]> = raw
         .positions
         .into_iter()
@@ -535,7 +549,6 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
     // Vertices no triangle uses (common in exports) must not move the lowest point or widen the
     // diagonal the weld tolerance scales with.
     let (vertices, faces, unused) = drop_unused(vertices, raw.faces);
-    let mut notes = raw.notes;
     if unused > 0 {
         notes.push(format!("{unused} vertex(es) used by no triangle ignored"));
     }
@@ -556,7 +569,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<LoadedMesh> {
     Ok(LoadedMesh {
         mesh,
         triangles_read: raw.triangles_read,
-        degenerate_dropped: repairs.degenerate_dropped,
+        // The reader drops (and counts) those it sees as it goes; build, those welding makes.
+        degenerate_dropped: raw.degenerate_dropped + repairs.degenerate_dropped,
         welded_vertices: repairs.welded_vertices,
         warnings,
     })

@@ -93,17 +93,18 @@ fn model_name(path: &Path) -> String {
 }
 
 /// `POST /api/upload`: the body is a mesh file; it is written as `DIR/uploads/upload-N.stl`
-/// (or `.obj` for text that is not an ASCII STL), read like any mesh file and, when it is a good
+/// (`.3mf` for a ZIP, `.ply` for a PLY header, `.obj` for other text that is not an ASCII STL),
+/// read like any mesh file and, when it is a good
 /// mesh, becomes the current one. A bad one leaves the current mesh as it was. Older uploads
 /// beyond the few kept are deleted ([`crate::ui::uploads`]).
 pub fn upload(state: &State, body: &[u8]) -> ApiResult {
     if body.is_empty() {
         return Err(ApiError::bad(
-            "the upload is empty: send the bytes of an STL or OBJ file as the request body",
+            "the upload is empty: send the bytes of an STL, 3MF, OBJ or PLY file as the request body",
         ));
     }
     let n = state.uploads.fetch_add(1, Ordering::SeqCst) + 1;
-    let ext = if looks_like_obj(body) { "obj" } else { "stl" };
+    let ext = upload_extension(body);
     let path = state
         .opts
         .out
@@ -134,6 +135,19 @@ pub fn upload(state: &State, body: &[u8]) -> ApiResult {
         "triangles": loaded.mesh.faces().len(),
         "warnings": loaded.warnings,
     }))
+}
+
+/// The extension an upload is saved under, from its first bytes (the reader checks the rest).
+fn upload_extension(body: &[u8]) -> &'static str {
+    if body.starts_with(b"PK\x03\x04") {
+        "3mf"
+    } else if body.starts_with(b"ply") && body.get(3).is_some_and(u8::is_ascii_whitespace) {
+        "ply"
+    } else if looks_like_obj(body) {
+        "obj"
+    } else {
+        "stl"
+    }
 }
 
 /// Whether an upload reads as OBJ text: no binary bytes in its first KiB and not `solid`.
@@ -394,5 +408,9 @@ mod tests {
         assert!(looks_like_obj(b"v 0 0 0\nf 1 2 3\n"));
         assert!(!looks_like_obj(b"solid cube\nfacet normal 0 0 1\n"));
         assert!(!looks_like_obj(&[0u8, 1, 2, 3, 200, 17]));
+        assert_eq!(upload_extension(b"PK\x03\x04\x14\0"), "3mf");
+        assert_eq!(upload_extension(b"ply\r\nformat ascii 1.0\r\n"), "ply");
+        assert_eq!(upload_extension(b"v 0 0 0\n"), "obj");
+        assert_eq!(upload_extension(b"solid x\n"), "stl");
     }
 }

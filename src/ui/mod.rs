@@ -122,7 +122,7 @@ impl State {
         let cur = guard.clone().ok_or_else(|| {
             request::ApiError::new(
                 409,
-                "no mesh loaded: upload an STL or OBJ file (or start `buoyant ui MESH`)",
+                "no mesh loaded: upload an STL, 3MF, OBJ or PLY file (or start `buoyant ui MESH`)",
             )
         })?;
         // Pinned under the mesh lock, which an upload's clean-up also holds.

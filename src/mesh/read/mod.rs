@@ -1,37 +1,61 @@
-//! Reading mesh files into raw vertex and face lists: STL (binary and ASCII) and OBJ, with our own
-//! streaming readers. Welding and validation happen in [`crate::mesh::Mesh::build`].
+//! Reading mesh files into raw vertex and face lists: STL (binary and ASCII), OBJ, PLY (ASCII and
+//! binary) and 3MF, with our own streaming readers. Welding and validation happen in
+//! [`crate::mesh::Mesh::build`].
 //!
 //! Hostile and messy files are refused early and cheaply, each with a message naming the file and
 //! the fix: anything but a regular file (checked before opening, so a FIFO never blocks), files
-//! over the size limit, binary STL headers that announce more triangles than the file holds (checked
-//! before allocating), the wrong extension for the content (see [`sniff`]), UTF-16 text, binary
-//! data in a text file and over-long lines. Text formats are read line by line (at most
-//! [`MAX_LINE`] bytes each) and coordinates parsed as f64; an echoed token is cut short.
+//! over the size limit, headers that announce more than the file holds (checked before
+//! allocating), ZIP parts that unpack past the limit, the wrong extension for the content (see
+//! [`sniff`]), compressed, image and UTF-16/32 files, binary data in a text file and over-long
+//! lines. Text formats are read line by line (at most [`MAX_LINE`] bytes each) and coordinates
+//! parsed as f64; an echoed token is cut short. Triangles with a repeated corner are dropped as
+//! they are read (and counted), so memory follows the usable triangles, not the file.
 
+mod lines;
 mod obj;
+mod ply;
+mod share;
 mod sniff;
 mod stl;
+mod threemf;
 
 use std::fs::{File, Metadata};
-use std::hash::Hash;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufReader, Read};
 use std::path::Path;
 
-use rustc_hash::FxHashMap;
-
 use crate::{Error, Result};
+use lines::Lines;
+use share::{Dedup, key64};
 use sniff::Content;
 
-/// What a reader gives: positions in file units (identical ones shared), triangles, and notes.
+/// What a reader gives: positions (identical ones shared), triangles without a repeated corner,
+/// and notes.
 pub(super) struct RawMesh {
-    /// Vertex positions (file units).
+    /// Vertex positions: file units, or millimetres when [`RawMesh::declared_unit`] is set.
     pub positions: Vec<[f64; 3]>,
-    /// Triangles as indices into `positions`, in file order.
+    /// Triangles as indices into `positions`, in file order; no triangle repeats a vertex.
     pub faces: Vec<[u32; 3]>,
-    /// Triangles in the file (polygons count as the triangles they were fanned into).
+    /// Triangles in the file (polygons count as the triangles they were fanned into; a 3MF
+    /// object placed twice counts twice), degenerate ones included.
     pub triangles_read: usize,
+    /// Triangles read but dropped because two corners are the same point (after the exact
+    /// sharing of positions): in `triangles_read`, not in `faces`, and told in `notes`. The
+    /// loader adds them to [`crate::mesh::Repairs::degenerate_dropped`].
+    pub degenerate_dropped: usize,
+    /// The unit the file itself declares (3MF). When set, `positions` are already converted to
+    /// millimetres, so `--units` must not scale them again.
+    pub declared_unit: Option<DeclaredUnit>,
     /// What the reader skipped or noticed, for the user.
     pub notes: Vec<String>,
+}
+
+/// A length unit a file declares.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct DeclaredUnit {
+    /// Its name as the file spells it ("inch").
+    pub name: &'static str,
+    /// Millimetres per unit.
+    pub mm: f64,
 }
 
 /// Longest line a text mesh file may have (bytes).
@@ -44,88 +68,101 @@ const HEAD: usize = 1024;
 enum Ext {
     Stl,
     Obj,
+    Ply,
+    ThreeMf,
 }
 
-/// Most triangles a text file may give: as many as a binary STL at the default size limit holds.
-/// A text face line fans into one triangle per two bytes, so the file size alone does not bound
-/// the memory.
+impl Ext {
+    /// The format's name in messages.
+    fn name(self) -> &'static str {
+        match self {
+            Ext::Stl => "STL",
+            Ext::Obj => "OBJ",
+            Ext::Ply => "PLY",
+            Ext::ThreeMf => "3MF",
+        }
+    }
+}
+
+/// Most triangles a file may give (after dropping degenerate ones): as many as a binary STL at
+/// the default size limit holds. A text face line fans into one triangle per two bytes, and a
+/// 3MF places its objects any number of times, so the file size alone does not bound the memory.
 pub(super) const MAX_TEXT_TRIANGLES: usize = (crate::mesh::DEFAULT_MAX_FILE_BYTES / 50) as usize;
 
-/// The message for a text file over [`MAX_TEXT_TRIANGLES`].
-pub(super) fn too_many_triangles() -> String {
+/// The message for a file over [`MAX_TEXT_TRIANGLES`] (`what`: "a text mesh", "a 3MF file").
+pub(super) fn too_many_triangles(what: &str) -> String {
     format!(
-        "more than {MAX_TEXT_TRIANGLES} triangles, the most buoyant reads from a text mesh: \
-         decimate the mesh (e.g. Blender's Decimate modifier) or export it as binary STL"
+        "more than {MAX_TEXT_TRIANGLES} triangles, the most buoyant reads from {what}: decimate \
+         the mesh (e.g. Blender's Decimate modifier){}",
+        if what == "a text mesh" {
+            " or export it as binary STL"
+        } else {
+            ""
+        }
     )
 }
 
-/// Read a mesh file (STL binary/ASCII or OBJ, by extension, checked against the content), refusing
-/// anything but a regular file and files over `max_bytes`.
+/// Read a mesh file (STL binary/ASCII, OBJ, PLY or 3MF, by extension, checked against the
+/// content), refusing anything but a regular file and files over `max_bytes`.
 pub(super) fn read(path: &Path, max_bytes: u64) -> Result<RawMesh> {
     let ext = extension(path)?;
     // Follows symlinks, and never opens: a FIFO would block the open itself.
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     check_file(path, &meta, max_bytes)?;
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
     // What was opened is what counts (the path may have been swapped since).
     let meta = file.metadata().map_err(|e| Error::io(path, e))?;
     let len = check_file(path, &meta, max_bytes)?;
-    let mut file = file.take(len);
     let mut head = Vec::with_capacity(HEAD);
     (&mut file)
         .take(HEAD as u64)
         .read_to_end(&mut head)
         .map_err(|e| Error::io(path, e))?;
     let content = sniff::sniff(&head, len);
-    let rest = std::io::Cursor::new(head.clone()).chain(file);
     let err = |m: String| Err(Error::mesh(path, m));
-    match (ext, content) {
-        (_, Content::Utf16 { big_endian }) => err(format!(
-            "is UTF-16{} text; buoyant reads UTF-8 (or ASCII) text: save it as UTF-8 and try again",
-            if big_endian { " (big-endian)" } else { "" }
-        )),
-        (Ext::Stl, Content::BinaryStl { triangles }) => stl::read_binary(rest, path, triangles),
-        (Ext::Stl, Content::AsciiStl) => {
-            stl::read_ascii(BufReader::with_capacity(1 << 16, rest), path)
-        }
-        (Ext::Stl, Content::SolidThenBinary { offset }) => err(format!(
-            "starts with 'solid' like an ASCII STL but holds binary data (byte {offset}), so it is not \
-             a text STL; {}",
-            sniff::binary_size_story(&head, len)
-        )),
-        (Ext::Stl, Content::Obj) => err("holds OBJ text, not STL: rename it to .obj".into()),
-        (Ext::Stl, Content::Text { first }) => err(format!(
-            "is a text file but neither an ASCII STL (which starts with 'solid') nor OBJ: {}",
-            sniff::describe_text(&first)
-        )),
-        (Ext::Stl, Content::Binary) => stl::read_binary_mismatched(rest, path, len),
-        (Ext::Obj, Content::BinaryStl { triangles }) => err(format!(
-            "is a binary STL (its size matches the {triangles} triangles its header announces), not \
-             OBJ text: rename it to .stl"
-        )),
-        (Ext::Obj, Content::AsciiStl) => err(
-            "holds ASCII STL text (it starts with 'solid' or 'facet'), not OBJ: rename it to .stl"
-                .into(),
-        ),
-        (Ext::Obj, Content::SolidThenBinary { offset }) => err(format!(
-            "holds binary data (byte {offset}), not OBJ text; it starts with 'solid', so it may be an \
-             STL: rename it to .stl"
-        )),
-        (Ext::Obj, Content::Binary) => {
-            let offset = head.iter().position(|&b| sniff::is_binary_byte(b));
-            err(format!(
-                "holds binary data{}, not OBJ text (an OBJ is a text file of 'v' and 'f' lines); \
-                 if it is a binary STL, rename it to .stl",
-                offset.map(|o| format!(" (byte {o})")).unwrap_or_default()
-            ))
-        }
-        (Ext::Obj, Content::Text { first }) if sniff::other_format(&first).is_some() => {
-            err(format!("is not OBJ text: {}", sniff::describe_text(&first)))
-        }
-        (Ext::Obj, Content::Obj | Content::Text { .. }) => {
-            obj::read_obj(BufReader::with_capacity(1 << 16, rest), path)
-        }
+    if content == Content::Zip {
+        // Only the archive's directory tells a 3MF from another ZIP.
+        return match ext {
+            Ext::ThreeMf => threemf::read(file, len, path, max_bytes).and_then(|r| finish(path, r)),
+            _ => err(threemf::zip_story(file, len, ext)),
+        };
     }
+    if let Some(m) = sniff::refusal(ext, &content, &head, len) {
+        return err(m);
+    }
+    let rest = std::io::Cursor::new(head.clone()).chain(file.take(len - head.len() as u64));
+    let text = || BufReader::with_capacity(1 << 16, rest);
+    let raw = match (ext, content) {
+        (Ext::Stl, Content::BinaryStl { triangles }) => stl::read_binary(text(), path, triangles),
+        (Ext::Stl, Content::AsciiStl) => stl::read_ascii(text(), path),
+        (Ext::Stl, _) => stl::read_binary_mismatched(text(), path, len),
+        (Ext::Obj, _) => obj::read_obj(text(), path),
+        (Ext::Ply, _) => ply::read_ply(text(), path, len),
+        (Ext::ThreeMf, c) => unreachable!("refused above: {c:?}"),
+    }?;
+    finish(path, raw)
+}
+
+/// The mesh a reader gave, refused when every triangle was degenerate, with a note on those
+/// dropped.
+fn finish(path: &Path, mut raw: RawMesh) -> Result<RawMesh> {
+    let n = raw.degenerate_dropped;
+    if raw.faces.is_empty() {
+        return Err(Error::mesh(
+            path,
+            format!(
+                "contains no usable triangles: all {n} triangle(s) read have two corners at the \
+                 same point (degenerate); re-export the model"
+            ),
+        ));
+    }
+    if n > 0 {
+        // The same words Mesh::build uses for the ones it finds.
+        raw.notes.push(format!(
+            "{n} degenerate triangle(s) (two corners at the same point) dropped"
+        ));
+    }
+    Ok(raw)
 }
 
 /// The format named by the path's extension.
@@ -137,10 +174,13 @@ fn extension(path: &Path) -> Result<Ext> {
     match ext.as_str() {
         "stl" => Ok(Ext::Stl),
         "obj" => Ok(Ext::Obj),
+        "ply" => Ok(Ext::Ply),
+        "3mf" => Ok(Ext::ThreeMf),
         _ => Err(Error::mesh(
             path,
             format!(
-                "unknown mesh extension '{}': buoyant reads .stl (binary or ASCII) and .obj",
+                "unknown mesh extension '{}': buoyant reads .stl (binary or ASCII), .3mf, .obj \
+                 and .ply",
                 if ext.is_empty() {
                     "(none)".to_string()
                 } else {
@@ -150,7 +190,6 @@ fn extension(path: &Path) -> Result<Ext> {
         )),
     }
 }
-
 /// The file's length, if it is a regular, non-empty file of at most `max_bytes`.
 fn check_file(path: &Path, meta: &Metadata, max_bytes: u64) -> Result<u64> {
     let err = |m: String| Err(Error::mesh(path, m));
@@ -280,228 +319,51 @@ fn tokens(line: &[u8]) -> impl Iterator<Item = &[u8]> {
         .filter(|t| !t.is_empty())
 }
 
-/// Identical positions shared: each distinct key gets one index into `positions`.
-struct Dedup<K> {
-    map: FxHashMap<K, u32>,
-    positions: Vec<[f64; 3]>,
+/// The triangles a reader keeps, and how many it read and dropped as degenerate (a repeated
+/// corner), counted as they come so such triangles hold no memory.
+#[derive(Default)]
+struct Tris {
+    faces: Vec<[u32; 3]>,
+    read: usize,
+    degenerate: usize,
 }
 
-impl<K: Hash + Eq> Dedup<K> {
-    fn with_capacity(n: usize) -> Self {
-        let mut map = FxHashMap::default();
-        map.reserve(n);
-        Dedup {
-            map,
-            positions: Vec::with_capacity(n),
-        }
-    }
-
-    /// The index of the position `p` with key `key` (added if new).
+impl Tris {
+    /// Take one triangle read: `None` or a repeated index is a degenerate one.
     #[inline]
-    fn index(&mut self, key: K, p: [f64; 3]) -> u32 {
-        let positions = &mut self.positions;
-        let next = positions.len() as u32;
-        *self.map.entry(key).or_insert_with(|| {
-            positions.push(p);
-            next
-        })
-    }
-}
-
-/// A position's exact key: its bits, with -0.0 taken as +0.0 (the same point).
-#[inline]
-fn key64(p: [f64; 3]) -> [u64; 3] {
-    p.map(|c| if c == 0.0 { 0 } else { c.to_bits() })
-}
-
-/// Why a line could not be read.
-#[derive(Debug)]
-enum LineError {
-    /// Reading failed.
-    Io(std::io::Error),
-    /// The line is longer than [`MAX_LINE`].
-    TooLong,
-    /// The line holds a byte no text mesh file has (a NUL or other control character), at this
-    /// 1-based column.
-    Binary { column: usize, byte: u8 },
-}
-
-/// A text file read line by line with bounded memory: lines end at `\n`, `\r\n` or a lone `\r`;
-/// none may be longer than [`MAX_LINE`] or hold binary bytes. A UTF-8 byte order mark is skipped,
-/// and a DOS end-of-file mark (Ctrl-Z, 0x1A) ends the text. A line that lies whole in the
-/// reader's buffer is handed out from there, uncopied.
-struct Lines<R> {
-    r: R,
-    /// A line that spans buffer refills, copied together.
-    buf: Vec<u8>,
-    /// 1-based number of the line last returned.
-    number: usize,
-    /// The last line ended with `\r`: a `\n` right after it belongs to that line end.
-    after_cr: bool,
-    /// Bytes of the reader's buffer to consume before the next line (the line last returned).
-    pending: usize,
-    /// A DOS end-of-file mark was met: no more lines.
-    ended: bool,
-    /// The format, for messages ("OBJ", "ASCII STL").
-    format: &'static str,
-}
-
-/// The DOS end-of-file mark (Ctrl-Z), which old Windows tools append to text files.
-const DOS_EOF: u8 = 0x1A;
-
-/// Where [`Lines::scan`] left the next line.
-enum Scan {
-    /// No more lines.
-    End,
-    /// The first `n` bytes of the reader's buffer.
-    InBuffer(usize),
-    /// In `buf`.
-    Copied,
-}
-
-impl<R: BufRead> Lines<R> {
-    fn new(r: R, format: &'static str) -> Self {
-        Lines {
-            r,
-            buf: Vec::new(),
-            number: 0,
-            after_cr: false,
-            pending: 0,
-            ended: false,
-            format,
+    fn push(&mut self, t: Option<[u32; 3]>) {
+        self.read += 1;
+        match t {
+            Some(t) if t[0] != t[1] && t[1] != t[2] && t[2] != t[0] => self.faces.push(t),
+            _ => self.degenerate += 1,
         }
     }
 
-    /// The next line's 1-based number and text, without its line end; `None` at the end of the
-    /// file; the error is a message starting "line N".
-    fn next_line(&mut self) -> std::result::Result<Option<(usize, &[u8])>, String> {
-        self.r.consume(std::mem::take(&mut self.pending));
-        let (number, format) = (self.number + 1, self.format);
-        let scan = self.scan().map_err(|e| line_error(e, number, format))?;
-        let line = match scan {
-            Scan::End => return Ok(None),
-            // The buffer is not refilled while it holds unconsumed bytes.
-            Scan::InBuffer(n) => match self.r.fill_buf() {
-                Ok(b) => &b[..n],
-                Err(e) => return Err(line_error(LineError::Io(e), number, format)),
-            },
-            Scan::Copied => &self.buf[..],
-        };
-        let line = if number == 1 {
-            line.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(line)
-        } else {
-            line
-        };
-        Ok(Some((number, line)))
+    /// Whether `more` triangles still fit under [`MAX_TEXT_TRIANGLES`] (the message if not;
+    /// `what` names the file kind as [`too_many_triangles`] does).
+    fn room(&self, more: usize, what: &str) -> std::result::Result<(), String> {
+        if self.faces.len() + more > MAX_TEXT_TRIANGLES {
+            return Err(too_many_triangles(what));
+        }
+        Ok(())
     }
 
-    /// Find the next line (counting it): in the reader's buffer, or copied into `buf`.
-    fn scan(&mut self) -> std::result::Result<Scan, LineError> {
-        self.buf.clear();
-        if self.ended {
-            return Ok(Scan::End);
+    /// The mesh of these triangles over `positions`, with `notes`.
+    fn into_raw(self, positions: Vec<[f64; 3]>, notes: Vec<String>) -> RawMesh {
+        RawMesh {
+            positions,
+            faces: self.faces,
+            triangles_read: self.read,
+            degenerate_dropped: self.degenerate,
+            declared_unit: None,
+            notes,
         }
-        let mut any = false;
-        loop {
-            let avail = match self.r.fill_buf() {
-                Ok(b) => b,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(LineError::Io(e)),
-            };
-            if avail.is_empty() {
-                return Ok(if any { Scan::Copied } else { Scan::End });
-            }
-            if std::mem::take(&mut self.after_cr) && avail[0] == b'\n' {
-                self.r.consume(1);
-                continue;
-            }
-            if !any {
-                any = true;
-                self.number += 1;
-            }
-            let stop = avail
-                .iter()
-                .position(|&b| b < 0x20 && !matches!(b, b'\t' | 0x0B | 0x0C));
-            let take = stop.unwrap_or(avail.len());
-            if self.buf.len() + take > MAX_LINE {
-                return Err(LineError::TooLong);
-            }
-            match stop.map(|i| avail[i]) {
-                None => {
-                    self.buf.extend_from_slice(avail);
-                    self.r.consume(take);
-                }
-                Some(end @ (b'\n' | b'\r' | DOS_EOF)) => {
-                    self.after_cr = end == b'\r';
-                    self.ended = end == DOS_EOF;
-                    if self.buf.is_empty() {
-                        self.pending = take + 1;
-                        return Ok(Scan::InBuffer(take));
-                    }
-                    self.buf.extend_from_slice(&avail[..take]);
-                    self.r.consume(take + 1);
-                    return Ok(Scan::Copied);
-                }
-                Some(byte) => {
-                    return Err(LineError::Binary {
-                        column: self.buf.len() + take + 1,
-                        byte,
-                    });
-                }
-            }
-        }
-    }
-}
-
-/// The message for a line that could not be read, as "line N: ..." (`format` names the format).
-fn line_error(e: LineError, number: usize, format: &str) -> String {
-    match e {
-        LineError::Io(e) => format!("line {number}: read error: {e}"),
-        LineError::TooLong => format!(
-            "line {number} is longer than {} KiB: not a text mesh file (an {format} line holds a \
-             few numbers)",
-            MAX_LINE >> 10
-        ),
-        LineError::Binary { column, byte } => format!(
-            "line {number}, column {column}: binary byte 0x{byte:02X}: not a text {format} file"
-        ),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn lines(text: &[u8]) -> Vec<String> {
-        let mut l = Lines::new(BufReader::with_capacity(3, text), "OBJ");
-        let mut out = Vec::new();
-        while let Some((n, s)) = l.next_line().unwrap() {
-            out.push(format!("{n}:{}", String::from_utf8_lossy(s)));
-        }
-        out
-    }
-
-    #[test]
-    fn line_ends_of_every_kind_count_once() {
-        assert_eq!(lines(b"ab\ncd\r\nef\rgh"), ["1:ab", "2:cd", "3:ef", "4:gh"]);
-        assert_eq!(lines(b"a\r\n\r\nb\n"), ["1:a", "2:", "3:b"]);
-        assert_eq!(lines(b""), Vec::<String>::new());
-        assert_eq!(lines(b"\n"), ["1:"]);
-        assert_eq!(lines(b"\xEF\xBB\xBFv 1\n"), ["1:v 1"]);
-        assert_eq!(lines(b"a\nb\x1A\0junk\n"), ["1:a", "2:b"]);
-    }
-
-    #[test]
-    fn long_lines_and_binary_bytes_stop_the_reader() {
-        let long = vec![b'x'; MAX_LINE + 1];
-        let mut l = Lines::new(BufReader::new(&long[..]), "OBJ");
-        let e = l.next_line().unwrap_err();
-        assert!(e.starts_with("line 1 is longer than 64 KiB"), "{e}");
-        let mut l = Lines::new(BufReader::new(&b"ok\nab\0c"[..]), "OBJ");
-        assert!(l.next_line().is_ok());
-        let e = l.next_line().unwrap_err();
-        assert!(e.starts_with("line 2, column 3: binary byte 0x00"), "{e}");
-    }
 
     #[test]
     fn shown_tokens_are_cut_and_escaped() {
@@ -530,5 +392,22 @@ mod tests {
         assert_eq!(fmt_bytes(512), "512 bytes");
         assert_eq!(fmt_bytes(2 << 30), "2.0 GiB");
         assert_eq!(fmt_bytes(5_000_000_084), "4.7 GiB");
+    }
+
+    #[test]
+    fn degenerate_triangles_are_counted_and_never_stored() {
+        let mut d = Dedup::<[u64; 3]>::with_capacity(4);
+        let mut t = Tris::default();
+        let p = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        t.push(d.triangle(p.map(key64), p));
+        let q = [[2.0; 3], [2.0; 3], [3.0; 3]];
+        t.push(d.triangle(q.map(key64), q));
+        t.push(Some([0, 0, 1]));
+        assert_eq!((t.read, t.degenerate, t.faces.len()), (3, 2, 1));
+        assert_eq!(
+            d.positions.len(),
+            3,
+            "no corner of a degenerate triangle is stored"
+        );
     }
 }

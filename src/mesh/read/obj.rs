@@ -10,7 +10,7 @@
 use std::io::BufRead;
 use std::path::Path;
 
-use super::{Dedup, Lines, MAX_LINE, RawMesh, integer, key64, number, show, tokens};
+use super::{Dedup, Lines, MAX_LINE, RawMesh, Tris, integer, key64, number, show, tokens};
 use crate::{Error, Result};
 
 /// Read an OBJ file from `r` (its start).
@@ -19,7 +19,7 @@ pub(super) fn read_obj(r: impl BufRead, path: &Path) -> Result<RawMesh> {
     let mut obj = Obj {
         dedup: Dedup::with_capacity(1024),
         remap: Vec::new(),
-        faces: Vec::new(),
+        tris: Tris::default(),
         corners: Vec::new(),
         highest: None,
         lines: 0,
@@ -70,8 +70,9 @@ struct Obj {
     dedup: Dedup<[u64; 3]>,
     /// Each OBJ vertex's index into the shared positions.
     remap: Vec<u32>,
-    /// Triangles as 0-based OBJ vertex numbers (resolved once all vertices are known).
-    faces: Vec<[u32; 3]>,
+    /// Triangles as 0-based OBJ vertex numbers (resolved once all vertices are known); those
+    /// already known to repeat a point are only counted.
+    tris: Tris,
     /// The current face's vertices.
     corners: Vec<u32>,
     /// The highest absolute (0-based) vertex number used, and the first line using it.
@@ -178,11 +179,15 @@ impl Obj {
                 c.len()
             ));
         }
-        if self.faces.len() + c.len() - 2 > super::MAX_TEXT_TRIANGLES {
-            return Err(super::too_many_triangles());
-        }
+        self.tris.room(c.len() - 2, "a text mesh")?;
         for k in 1..c.len() - 1 {
-            self.faces.push([c[0], c[k], c[k + 1]]);
+            let t = [c[0], c[k], c[k + 1]];
+            // Vertices defined already tell now whether two corners are one point; forward
+            // references wait for the end.
+            let known = t.iter().all(|&i| (i as usize) < self.remap.len());
+            let m = known.then(|| t.map(|i| self.remap[i as usize]));
+            let repeated = m.is_some_and(|m| m[0] == m[1] || m[1] == m[2] || m[2] == m[0]);
+            self.tris.push((!repeated).then_some(t));
         }
         Ok(())
     }
@@ -199,9 +204,14 @@ impl Obj {
                 h as u64 + 1
             ));
         }
-        for f in &mut self.faces {
+        for f in &mut self.tris.faces {
             *f = f.map(|i| self.remap[i as usize]);
         }
+        let before = self.tris.faces.len();
+        self.tris
+            .faces
+            .retain(|f| f[0] != f[1] && f[1] != f[2] && f[2] != f[0]);
+        self.tris.degenerate += before - self.tris.faces.len();
         let mut notes = Vec::new();
         if self.lines > 0 {
             notes.push(format!(
@@ -222,7 +232,7 @@ impl Obj {
                 self.other
             ));
         }
-        if self.faces.is_empty() {
+        if self.tris.read == 0 {
             let why = if notes.is_empty() {
                 String::new()
             } else {
@@ -230,12 +240,7 @@ impl Obj {
             };
             return err(format!("contains no faces{why}"));
         }
-        Ok(RawMesh {
-            positions: self.dedup.positions,
-            triangles_read: self.faces.len(),
-            faces: self.faces,
-            notes,
-        })
+        Ok(self.tris.into_raw(self.dedup.positions, notes))
     }
 }
 
@@ -253,6 +258,15 @@ mod tests {
             .unwrap();
         assert_eq!(m.positions.len(), 4);
         assert_eq!(m.faces, [[0, 1, 2], [0, 3, 2]]);
+    }
+
+    #[test]
+    fn repeated_points_are_dropped_and_counted_with_forward_references_too() {
+        // Face 1 repeats a point through two vertex numbers; face 2 refers ahead to vertex 5.
+        let m = obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 0\nf 1 2 4\nf 1 2 3\nf 2 3 5\nv 1 0 0\n")
+            .unwrap();
+        assert_eq!(m.faces, [[0, 1, 2]]);
+        assert_eq!((m.triangles_read, m.degenerate_dropped), (3, 2));
     }
 
     #[test]

@@ -2,11 +2,13 @@
 //!
 //! A binary STL is recognised first by its exact size (84 + 50 n bytes for the n triangles its
 //! header announces), whatever its 80-byte header says (some exporters start it with "solid").
-//! Then the start of the file decides: UTF-16 text (a byte order mark, or NULs between ASCII
-//! characters), "solid" (ASCII STL, unless binary bytes follow), binary bytes, OBJ statements,
-//! or some other text.
+//! Then the start of the file decides: UTF-32 or UTF-16 text (a byte order mark, or NULs between
+//! ASCII characters), a ZIP (a 3MF, or another archive), a compressed, image or document file by
+//! its magic bytes, a PLY header, "solid" (ASCII STL, unless binary bytes follow), binary bytes,
+//! OBJ statements, or some other text. [`refusal`] turns a mismatch with the extension into the
+//! message naming what the file is and the fix.
 
-use super::show;
+use super::{Ext, show};
 
 /// What the start of a file looks like.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -21,6 +23,15 @@ pub(super) enum Content {
     Obj,
     /// UTF-16 text.
     Utf16 { big_endian: bool },
+    /// UTF-32 text.
+    Utf32 { big_endian: bool },
+    /// A ZIP archive (a 3MF is one).
+    Zip,
+    /// A PLY file (its first line is `ply`).
+    Ply,
+    /// A file no mesh reader takes, known by its magic bytes: the message saying what it is and
+    /// the fix ("is gzip-compressed: ...").
+    Foreign(&'static str),
     /// Some other text; its first line (cut to the head).
     Text { first: Vec<u8> },
     /// Binary bytes, but not a binary STL of the right size.
@@ -52,14 +63,35 @@ pub(super) fn sniff(head: &[u8], len: u64) -> Content {
     {
         return Content::BinaryStl { triangles: n };
     }
+    if head.starts_with(&[0xFF, 0xFE, 0, 0]) {
+        return Content::Utf32 { big_endian: false };
+    }
+    if head.starts_with(&[0, 0, 0xFE, 0xFF]) {
+        return Content::Utf32 { big_endian: true };
+    }
     if head.starts_with(&[0xFF, 0xFE]) {
         return Content::Utf16 { big_endian: false };
     }
     if head.starts_with(&[0xFE, 0xFF]) {
         return Content::Utf16 { big_endian: true };
     }
-    if let Some(big_endian) = nul_interleaved(head) {
+    if [&b"PK\x03\x04"[..], b"PK\x05\x06", b"PK\x07\x08"]
+        .iter()
+        .any(|m| head.starts_with(m))
+    {
+        return Content::Zip;
+    }
+    if let Some((_, message)) = MAGIC.iter().find(|(m, _)| head.starts_with(m)) {
+        return Content::Foreign(message);
+    }
+    if let Some(big_endian) = nul_padded(head, 4) {
+        return Content::Utf32 { big_endian };
+    }
+    if let Some(big_endian) = nul_padded(head, 2) {
         return Content::Utf16 { big_endian };
+    }
+    if head.starts_with(b"ply") && head.get(3).is_none_or(|b| b.is_ascii_whitespace()) {
+        return Content::Ply;
     }
     let bom = if head.starts_with(b"\xEF\xBB\xBF") {
         3
@@ -97,6 +129,11 @@ pub(super) fn sniff(head: &[u8], len: u64) -> Content {
         Content::Obj
     } else if word.eq_ignore_ascii_case(b"facet") {
         Content::AsciiStl
+    } else if contains(head, b"schemas.microsoft.com/3dmanufacturing") {
+        Content::Foreign(
+            "is the XML model part of a 3MF, unpacked: give the .3mf file itself (the ZIP \
+             package it came in)",
+        )
     } else {
         Content::Text {
             first: first.to_vec(),
@@ -111,24 +148,80 @@ fn keyword_is(text: &[u8], kw: &[u8]) -> bool {
         && text.get(kw.len()).is_none_or(|b| b.is_ascii_whitespace())
 }
 
-/// Whether `head` looks like ASCII text as UTF-16 without a byte order mark: NUL in every other
-/// byte, printable ASCII between. Some(true) for big-endian (the NUL first).
-fn nul_interleaved(head: &[u8]) -> Option<bool> {
-    let pairs: Vec<[u8; 2]> = head
-        .chunks_exact(2)
-        .take(256)
-        .map(|p| [p[0], p[1]])
-        .collect();
-    if pairs.len() < 2 {
+/// Files known by their first bytes that no mesh reader takes, with what to say about them.
+const MAGIC: [(&[u8], &str); 10] = [
+    (
+        b"\x1F\x8B",
+        "is gzip-compressed: decompress it first (gunzip, or 7-Zip on Windows), then give the \
+         mesh file inside",
+    ),
+    (
+        b"BZh",
+        "is bzip2-compressed: decompress it first (bunzip2, or 7-Zip), then give the mesh file \
+         inside",
+    ),
+    (
+        b"\xFD7zXZ\0",
+        "is xz-compressed: decompress it first (unxz, or 7-Zip), then give the mesh file inside",
+    ),
+    (
+        b"\x28\xB5\x2F\xFD",
+        "is zstd-compressed: decompress it first (unzstd), then give the mesh file inside",
+    ),
+    (
+        b"7z\xBC\xAF\x27\x1C",
+        "is a 7-Zip archive: unpack it first, then give the mesh file inside",
+    ),
+    (
+        b"Rar!\x1A\x07",
+        "is a RAR archive: unpack it first, then give the mesh file inside",
+    ),
+    (
+        b"glTF",
+        "is a binary glTF (GLB), which buoyant does not read: export the model as STL, 3MF, OBJ \
+         or PLY (e.g. import it in Blender, then File > Export)",
+    ),
+    (
+        b"\x89PNG\r\n\x1A\n",
+        "is a PNG image, not a mesh: give the 3D model file (STL, 3MF, OBJ or PLY), not a picture \
+         of it",
+    ),
+    (
+        b"\xFF\xD8\xFF",
+        "is a JPEG image, not a mesh: give the 3D model file (STL, 3MF, OBJ or PLY), not a \
+         picture of it",
+    ),
+    (
+        b"%PDF-",
+        "is a PDF document, not a mesh: give the 3D model file (STL, 3MF, OBJ or PLY)",
+    ),
+];
+
+/// Whether `hay` holds `needle` somewhere.
+fn contains(hay: &[u8], needle: &[u8]) -> bool {
+    hay.windows(needle.len()).any(|w| w == needle)
+}
+
+/// Whether `head` looks like ASCII text in `width`-byte code units without a byte order mark
+/// (UTF-16 for 2, UTF-32 for 4): each unit one printable ASCII byte and NULs. Some(true) for
+/// big-endian (the NULs first).
+fn nul_padded(head: &[u8], width: usize) -> Option<bool> {
+    let units: Vec<&[u8]> = head.chunks_exact(width).take(512 / width).collect();
+    if units.len() < 2 {
         return None;
     }
     let ascii = |b: u8| (0x20..0x7F).contains(&b) || matches!(b, b'\t' | b'\n' | b'\r');
-    let share = |f: &dyn Fn(u8, u8) -> bool| {
-        pairs.iter().filter(|p| f(p[0], p[1])).count() * 10 >= pairs.len() * 9
+    let share = |at: usize| {
+        let ok = units.iter().filter(|u| {
+            u.iter()
+                .enumerate()
+                .all(|(i, &b)| if i == at { ascii(b) } else { b == 0 })
+        });
+        ok.count() * 10 >= units.len() * 9
     };
-    if share(&|a, b| ascii(a) && b == 0) {
+    if share(0) {
         Some(false)
-    } else if share(&|a, b| a == 0 && ascii(b)) {
+    } else if share(width - 1) {
         Some(true)
     } else {
         None
@@ -162,7 +255,7 @@ pub(super) fn describe_text(first: &[u8]) -> String {
         return "it holds only blank lines".into();
     }
     let guess = other_format(first)
-        .map(|g| format!(" ({g}: export it as STL or OBJ)"))
+        .map(|g| format!(" ({g}: export it as STL, 3MF, OBJ or PLY)"))
         .unwrap_or_default();
     format!("its first line is {}{guess}", show(first))
 }
@@ -172,12 +265,110 @@ pub(super) fn other_format(first: &[u8]) -> Option<&'static str> {
     let lower = first.to_ascii_lowercase();
     let word = lower.split(|b| b.is_ascii_whitespace()).next()?;
     match word {
-        b"ply" => Some("a PLY file"),
         b"off" | b"coff" | b"noff" | b"stoff" => Some("an OFF file"),
         _ if word.starts_with(b"<") => Some("XML, such as AMF, X3D or COLLADA"),
         _ if word.starts_with(b"{") => Some("JSON, such as glTF"),
         _ => None,
     }
+}
+
+/// What a mesh file of another format is, and the extension that reads it.
+fn mesh_format(c: &Content) -> Option<(String, &'static str)> {
+    Some(match c {
+        Content::BinaryStl { triangles } => (
+            format!(
+                "is a binary STL (its size matches the {triangles} triangles its header announces)"
+            ),
+            "stl",
+        ),
+        Content::AsciiStl => (
+            "holds ASCII STL text (it starts with 'solid' or 'facet')".into(),
+            "stl",
+        ),
+        Content::Obj => ("holds OBJ text".into(), "obj"),
+        Content::Ply => ("is a PLY file (its first line is 'ply')".into(), "ply"),
+        _ => return None,
+    })
+}
+
+/// Why a file named `.ext` whose start is `head` (of `len` bytes) and whose content is `c` is
+/// refused before reading, naming what it is and the fix; `None` when the reader for `ext` takes
+/// it. A ZIP is told apart by its directory, elsewhere.
+pub(super) fn refusal(ext: Ext, c: &Content, head: &[u8], len: u64) -> Option<String> {
+    let binary_at = || {
+        head.iter()
+            .position(|&b| is_binary_byte(b))
+            .map(|o| format!(" (byte {o})"))
+            .unwrap_or_default()
+    };
+    let reads = match (ext, c) {
+        (_, Content::Utf16 { big_endian } | Content::Utf32 { big_endian }) => {
+            let bits = if matches!(c, Content::Utf16 { .. }) {
+                16
+            } else {
+                32
+            };
+            let be = if *big_endian { " (big-endian)" } else { "" };
+            return Some(format!(
+                "is UTF-{bits}{be} text; buoyant reads UTF-8 (or ASCII) text: save it as UTF-8 and \
+                 try again"
+            ));
+        }
+        (_, Content::Foreign(m)) => return Some(m.to_string()),
+        (_, Content::Zip) => unreachable!("a ZIP is told apart by its directory"),
+        (Ext::Stl, Content::BinaryStl { .. } | Content::AsciiStl | Content::Binary) => true,
+        (Ext::Obj, Content::Obj) | (Ext::Ply, Content::Ply) => true,
+        (Ext::Obj, Content::Text { first }) => other_format(first).is_none(),
+        _ => false,
+    };
+    if reads {
+        return None;
+    }
+    let name = ext.name();
+    if let Some((what, right)) = mesh_format(c) {
+        return Some(format!("{what}, not {name}: rename it to .{right}"));
+    }
+    Some(match (ext, c) {
+        (Ext::Stl, Content::SolidThenBinary { offset }) => format!(
+            "starts with 'solid' like an ASCII STL but holds binary data (byte {offset}), so it is \
+             not a text STL; {}",
+            binary_size_story(head, len)
+        ),
+        (_, Content::SolidThenBinary { offset }) => format!(
+            "holds binary data (byte {offset}), not {name}; it starts with 'solid', so it may be an \
+             STL: rename it to .stl"
+        ),
+        (Ext::Stl, Content::Text { first }) => format!(
+            "is a text file but neither an ASCII STL (which starts with 'solid') nor OBJ: {}",
+            describe_text(first)
+        ),
+        (Ext::Obj, Content::Text { first }) => {
+            format!("is not OBJ text: {}", describe_text(first))
+        }
+        (Ext::Ply, Content::Text { first }) => format!(
+            "is not a PLY file (a PLY file starts with the line 'ply'): {}",
+            describe_text(first)
+        ),
+        (Ext::ThreeMf, Content::Text { first }) => format!(
+            "is a text file, not a 3MF (a 3MF is a ZIP package): {}",
+            describe_text(first)
+        ),
+        (Ext::Obj, _) => format!(
+            "holds binary data{}, not OBJ text (an OBJ is a text file of 'v' and 'f' lines); if it \
+             is a binary STL, rename it to .stl",
+            binary_at()
+        ),
+        (Ext::Ply, _) => format!(
+            "holds binary data{} but no PLY header (a PLY file starts with the line 'ply'); if it \
+             is a binary STL, rename it to .stl",
+            binary_at()
+        ),
+        _ => format!(
+            "is not a 3MF: a 3MF is a ZIP package (its first bytes are 'PK'), this file starts \
+             with {}",
+            show(&head[..head.len().min(8)])
+        ),
+    })
 }
 
 #[cfg(test)]
@@ -219,11 +410,10 @@ mod tests {
         assert_eq!(of(b"# Blender\nmtllib a.mtl\nv 1 2 3\n"), Content::Obj);
         assert_eq!(of(b"\xEF\xBB\xBFv 1 2 3\n"), Content::Obj);
         assert_eq!(of(b"\n\nf 1 2 3\n"), Content::Obj);
+        assert_eq!(of(b"ply\nformat ascii 1.0\n"), Content::Ply);
         assert_eq!(
-            of(b"ply\nformat ascii 1.0\n"),
-            Content::Text {
-                first: b"ply".to_vec()
-            }
+            of(b"ply\r\nformat binary_little_endian 1.0\r\n\0\0"),
+            Content::Ply
         );
         assert_eq!(
             of(b"solidify\n"),
@@ -255,9 +445,70 @@ mod tests {
 
     #[test]
     fn other_formats_are_guessed() {
-        assert!(describe_text(b"ply").contains("PLY"));
         assert!(describe_text(b"OFF").contains("OFF"));
         assert!(describe_text(b"<?xml version").contains("XML"));
         assert!(describe_text(b"hello").contains("'hello'"));
+    }
+
+    #[test]
+    fn magic_bytes_name_what_a_file_is() {
+        let is = |b: &[u8], needle: &str| match of(b) {
+            Content::Foreign(m) => assert!(m.contains(needle), "{m}"),
+            other => panic!("{other:?} for {needle}"),
+        };
+        is(b"\x1F\x8B\x08\0\0\0", "gunzip");
+        is(b"glTF\x02\0\0\0", "binary glTF (GLB)");
+        is(b"\x89PNG\r\n\x1A\n\0\0", "PNG image");
+        is(b"\xFF\xD8\xFF\xE0", "JPEG image");
+        is(b"%PDF-1.7\n", "PDF document");
+        is(b"<?xml version=\"1.0\"?>\n<model xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\">", "unpacked");
+        assert_eq!(of(b"PK\x03\x04\x14\0\0\0"), Content::Zip);
+        assert_eq!(of(b"PK\x05\x06\0\0\0\0"), Content::Zip);
+    }
+
+    #[test]
+    fn utf32_is_seen_with_or_without_a_byte_order_mark() {
+        let le: Vec<u8> = "v 1 2 3\n"
+            .chars()
+            .flat_map(|c| (c as u32).to_le_bytes())
+            .collect();
+        let be: Vec<u8> = "v 1 2 3\n"
+            .chars()
+            .flat_map(|c| (c as u32).to_be_bytes())
+            .collect();
+        assert_eq!(of(&le), Content::Utf32 { big_endian: false });
+        assert_eq!(of(&be), Content::Utf32 { big_endian: true });
+        let bom = [&[0xFF, 0xFE, 0, 0][..], &le].concat();
+        assert_eq!(of(&bom), Content::Utf32 { big_endian: false });
+        let bom = [&[0, 0, 0xFE, 0xFF][..], &be].concat();
+        assert_eq!(of(&bom), Content::Utf32 { big_endian: true });
+    }
+
+    #[test]
+    fn mismatches_name_the_format_and_the_rename() {
+        let r = |ext, bytes: &[u8]| refusal(ext, &of(bytes), bytes, bytes.len() as u64);
+        let ply = b"ply\nformat ascii 1.0\n";
+        assert_eq!(r(Ext::Ply, ply), None);
+        for ext in [Ext::Stl, Ext::Obj, Ext::ThreeMf] {
+            let m = r(ext, ply).unwrap();
+            assert!(
+                m.contains("PLY file") && m.ends_with("rename it to .ply"),
+                "{m}"
+            );
+        }
+        let stl = binary(2, b"");
+        let m = r(Ext::Ply, &stl).unwrap();
+        assert!(
+            m.contains("binary STL") && m.ends_with("rename it to .stl"),
+            "{m}"
+        );
+        let m = r(Ext::ThreeMf, b"v 0 0 0\n").unwrap();
+        assert!(m.contains("not 3MF") && m.ends_with(".obj"), "{m}");
+        assert!(
+            r(Ext::ThreeMf, b"\x01\x02junk")
+                .unwrap()
+                .contains("ZIP package")
+        );
+        assert!(r(Ext::Ply, b"hello\n").unwrap().contains("'hello'"));
     }
 }

@@ -5,13 +5,16 @@ use std::io::{BufRead, Read};
 use std::path::Path;
 
 use super::sniff::{binary_size, header_count};
-use super::{Dedup, Lines, RawMesh, key64, number, show, tokens};
+use super::{Dedup, Lines, RawMesh, Tris, key64, number, show, tokens};
 use crate::{Error, Result};
 
 /// Triangles parsed per read of the file.
 const BATCH: usize = 4096;
 /// Bytes of one binary STL triangle record: normal, three vertices (f32) and the attribute word.
 const RECORD: usize = 50;
+/// Most triangles (and vertices) reserved ahead from a header's count: more grow as they come,
+/// so a header announcing many degenerate triangles reserves nothing it does not use.
+const RESERVE: usize = 1 << 21;
 
 /// Read a binary STL of `n` triangles (its size already checked) from `r`, positioned at the
 /// file's start.
@@ -58,7 +61,8 @@ pub(super) fn read_binary_mismatched(mut r: impl Read, path: &Path, len: u64) ->
     triangles(r, path, n, vec![note])
 }
 
-/// The `n` triangle records that follow the header in `r`, positions shared exactly.
+/// The `n` triangle records that follow the header in `r`, positions shared exactly and
+/// degenerate triangles dropped (counted) before their corners are stored.
 fn triangles(mut r: impl Read, path: &Path, n: u64, notes: Vec<String>) -> Result<RawMesh> {
     let err = |m: String| Error::mesh(path, m);
     if n > (u32::MAX / 3) as u64 {
@@ -69,8 +73,11 @@ fn triangles(mut r: impl Read, path: &Path, n: u64, notes: Vec<String>) -> Resul
     }
     let n = n as usize;
     // A closed mesh has about half as many vertices as triangles.
-    let mut dedup = Dedup::<[u32; 3]>::with_capacity(n / 2 + 16);
-    let mut faces: Vec<[u32; 3]> = Vec::with_capacity(n);
+    let mut dedup = Dedup::<[u32; 3]>::with_capacity(n.min(RESERVE) / 2 + 16);
+    let mut tris = Tris {
+        faces: Vec::with_capacity(n.min(RESERVE)),
+        ..Tris::default()
+    };
     let mut buf = vec![0u8; RECORD * BATCH.min(n)];
     let mut done = 0;
     while done < n {
@@ -87,8 +94,8 @@ fn triangles(mut r: impl Read, path: &Path, n: u64, notes: Vec<String>) -> Resul
             }
         })?;
         for (j, rec) in chunk.chunks_exact(RECORD).enumerate() {
-            let mut tri = [0u32; 3];
-            for (v, corner) in tri.iter_mut().enumerate() {
+            let mut keys = [[0u32; 3]; 3];
+            for (v, key) in keys.iter_mut().enumerate() {
                 let o = 12 + 12 * v;
                 let c = |i: usize| {
                     let b = &rec[o + 4 * i..o + 4 * i + 4];
@@ -104,19 +111,23 @@ fn triangles(mut r: impl Read, path: &Path, n: u64, notes: Vec<String>) -> Resul
                     )));
                 }
                 // +0.0 and -0.0 are the same point.
-                let key = bits.map(|b| if b << 1 == 0 { 0 } else { b });
+                *key = bits.map(|b| if b << 1 == 0 { 0 } else { b });
+            }
+            // A repeated corner is dropped here, before anything of it is stored.
+            if keys[0] == keys[1] || keys[1] == keys[2] || keys[2] == keys[0] {
+                tris.degenerate += 1;
+                continue;
+            }
+            let mut face = [0u32; 3];
+            for (corner, key) in face.iter_mut().zip(keys) {
                 *corner = dedup.index(key, key.map(|b| f32::from_bits(b) as f64));
             }
-            faces.push(tri);
+            tris.faces.push(face);
         }
         done += k;
     }
-    Ok(RawMesh {
-        positions: dedup.positions,
-        faces,
-        triangles_read: n,
-        notes,
-    })
+    tris.read = n;
+    Ok(tris.into_raw(dedup.positions, notes))
 }
 
 /// Where the ASCII STL reader is in the nesting of solid, facet and loop.
@@ -139,7 +150,7 @@ pub(super) fn read_ascii(r: impl BufRead, path: &Path) -> Result<RawMesh> {
     let mut lines = Lines::new(r, "ASCII STL");
     let mut s = AsciiStl {
         dedup: Dedup::with_capacity(1024),
-        faces: Vec::new(),
+        tris: Tris::default(),
         corners: Vec::with_capacity(4),
         at: At::Outside,
         facet_line: 0,
@@ -158,9 +169,9 @@ pub(super) fn read_ascii(r: impl BufRead, path: &Path) -> Result<RawMesh> {
 /// The ASCII STL reader's state.
 struct AsciiStl {
     dedup: Dedup<[u64; 3]>,
-    faces: Vec<[u32; 3]>,
-    /// The current loop's vertices.
-    corners: Vec<u32>,
+    tris: Tris,
+    /// The current loop's vertices (stored once a triangle of them is kept).
+    corners: Vec<[f64; 3]>,
     at: At,
     /// Where the current facet started.
     facet_line: usize,
@@ -238,10 +249,10 @@ impl AsciiStl {
         if self.corners.len() >= 1 << 16 {
             return Err("facet has more than 65536 vertices".into());
         }
-        if self.dedup.positions.len() >= u32::MAX as usize {
-            return Err("more than 4294967295 distinct vertices".into());
+        if self.dedup.positions.len() >= u32::MAX as usize - 3 {
+            return Err("more than 4294967292 distinct vertices".into());
         }
-        self.corners.push(self.dedup.index(key64(p), p));
+        self.corners.push(p);
         Ok(())
     }
 
@@ -254,11 +265,10 @@ impl AsciiStl {
         if c.len() > 3 {
             self.polygons += 1;
         }
-        if self.faces.len() + c.len() - 2 > super::MAX_TEXT_TRIANGLES {
-            return Err(super::too_many_triangles());
-        }
+        self.tris.room(c.len() - 2, "a text mesh")?;
         for i in 1..c.len() - 1 {
-            self.faces.push([c[0], c[i], c[i + 1]]);
+            let p = [c[0], c[i], c[i + 1]];
+            self.tris.push(self.dedup.triangle(p.map(key64), p));
         }
         self.at = At::LoopDone;
         Ok(())
@@ -273,7 +283,7 @@ impl AsciiStl {
                 self.facet_line
             ));
         }
-        if self.faces.is_empty() {
+        if self.tris.read == 0 {
             return err("contains no triangles (an ASCII STL without facets)".into());
         }
         let mut notes = Vec::new();
@@ -291,12 +301,7 @@ impl AsciiStl {
                 self.polygons
             ));
         }
-        Ok(RawMesh {
-            positions: self.dedup.positions,
-            triangles_read: self.faces.len(),
-            faces: self.faces,
-            notes,
-        })
+        Ok(self.tris.into_raw(self.dedup.positions, notes))
     }
 }
 

@@ -70,15 +70,35 @@ pub(crate) fn projection_axis(t: &[[f64; 3]; 3]) -> Option<(usize, i8)> {
     best.map(|(axis, s, _)| (axis, s))
 }
 
+/// Whether triangle `t` bounds any area (its corners are not collinear), exactly: whether one
+/// of its projections does, the first that does ending the search (cheaper than
+/// [`projection_axis`], which weighs all three).
+pub(crate) fn bounds_area(t: &[[f64; 3]; 3]) -> bool {
+    [2, 0, 1].into_iter().any(|axis| {
+        let [a, b, c] = t.map(|p| drop_axis(p, axis));
+        orient2(a, b, c) != 0
+    })
+}
+
 /// Whether the triangles around one vertex `v` can meet only along the edges they share: true
 /// when, projected along the axis of their summed normal, every one keeps its orientation and
 /// their edges opposite `v` wind exactly once around it, so the fan covers the plane around `v`
 /// once and no two of its triangles overlap. Exact; false is "not proven", not "they meet".
-/// `opposite` holds, per triangle, its two corners after `v` in its own order.
-pub(crate) fn fan_is_flat_enough(v: [f64; 3], opposite: &[([f64; 3], [f64; 3])]) -> bool {
+/// Triangle `i` of the `n` is given by `opposite(i)`: its two corners after `v` in its order.
+/// Sound only when those edges close up (every corner starts as many as it ends, as around any
+/// vertex of a closed mesh): the winding is counted along one ray.
+pub(crate) fn fan_is_flat_enough(
+    v: [f64; 3],
+    n: usize,
+    opposite: impl Fn(usize) -> ([f64; 3], [f64; 3]),
+) -> bool {
     let mut normal = [0.0f64; 3];
-    for (a, b) in opposite {
-        let (u, w) = ([0, 1, 2].map(|k| a[k] - v[k]), [0, 1, 2].map(|k| b[k] - v[k]));
+    for i in 0..n {
+        let (a, b) = opposite(i);
+        let (u, w) = (
+            [0, 1, 2].map(|k| a[k] - v[k]),
+            [0, 1, 2].map(|k| b[k] - v[k]),
+        );
         normal[0] += u[1] * w[2] - u[2] * w[1];
         normal[1] += u[2] * w[0] - u[0] * w[2];
         normal[2] += u[0] * w[1] - u[1] * w[0];
@@ -90,25 +110,44 @@ pub(crate) fn fan_is_flat_enough(v: [f64; 3], opposite: &[([f64; 3], [f64; 3])])
     if s == 0 {
         return false;
     }
-    let c = drop_axis(v, axis);
     let mut winding = 0i32;
-    for (a, b) in opposite {
-        let (a, b) = (drop_axis(*a, axis), drop_axis(*b, axis));
-        if orient2(c, a, b) != s {
-            return false;
-        }
-        // The edge a -> b crossing the ray from c towards +x (half-open in y).
-        if (a[1] <= c[1]) != (b[1] <= c[1]) {
-            let up = b[1] > c[1];
-            let left = orient2(a, b, c);
-            if up && left > 0 {
-                winding += 1;
-            } else if !up && left < 0 {
-                winding -= 1;
-            }
+    for i in 0..n {
+        let (a, b) = opposite(i);
+        match fan_corner(v, a, b, (axis, s)) {
+            Some(w) => winding += w as i32,
+            None => return false,
         }
     }
     winding == s as i32
+}
+
+/// One triangle's share of a fan certificate ([`fan_is_flat_enough`]) for the projection along
+/// `axis` with orientation sign `s` (non-zero): `None` when the triangle (v, a, b) projects with
+/// another orientation, else how its edge a -> b crosses the ray from `v` towards +x (+1 going
+/// up, -1 going down, 0 not at all; half-open in y). The fan is certified iff no triangle says
+/// `None` and the crossings add up to `s`, whatever way the axis was chosen.
+pub(crate) fn fan_corner(
+    v: [f64; 3],
+    a: [f64; 3],
+    b: [f64; 3],
+    (axis, s): (usize, i8),
+) -> Option<i8> {
+    let (c, a, b) = (drop_axis(v, axis), drop_axis(a, axis), drop_axis(b, axis));
+    if orient2(c, a, b) != s {
+        return None;
+    }
+    if (a[1] <= c[1]) == (b[1] <= c[1]) {
+        return Some(0);
+    }
+    let up = b[1] > c[1];
+    let left = orient2(a, b, c);
+    Some(if up && left > 0 {
+        1
+    } else if !up && left < 0 {
+        -1
+    } else {
+        0
+    })
 }
 
 /// Whether two closed plane segments p-q and r-s share a point.
@@ -194,23 +233,32 @@ pub(crate) fn triangles_meet(
             let (i, j) = shared[0];
             let (a1, a2) = (a[(i + 1) % 3], a[(i + 2) % 3]);
             let (b1, b2) = (b[(j + 1) % 3], b[(j + 2) % 3]);
-            let sa = (sign(volume6(b[0], b[1], b[2], a1)), sign(volume6(b[0], b[1], b[2], a2)));
-            let sb = (sign(volume6(a[0], a[1], a[2], b1)), sign(volume6(a[0], a[1], a[2], b2)));
+            let sa = (
+                sign(volume6(b[0], b[1], b[2], a1)),
+                sign(volume6(b[0], b[1], b[2], a2)),
+            );
+            let sb = (
+                sign(volume6(a[0], a[1], a[2], b1)),
+                sign(volume6(a[0], a[1], a[2], b2)),
+            );
             return segment_meets_triangle(a1, a2, b, pb, sa)
                 || segment_meets_triangle(b1, b2, a, pa, sb);
         }
         2 => {
             // The corners left over: the one of a not shared, the one of b not shared.
-            let ka = (0..3).find(|&i| shared[..2].iter().all(|s| s.0 != i)).unwrap_or(0);
-            let kb = (0..3).find(|&j| shared[..2].iter().all(|s| s.1 != j)).unwrap_or(0);
+            let ka = (0..3)
+                .find(|&i| shared[..2].iter().all(|s| s.0 != i))
+                .unwrap_or(0);
+            let kb = (0..3)
+                .find(|&j| shared[..2].iter().all(|s| s.1 != j))
+                .unwrap_or(0);
             if volume6(a[0], a[1], a[2], b[kb]) != 0.0 {
                 return false;
             }
             let (e0, e1) = (a[shared[0].0], a[shared[1].0]);
             let axis = pa.0;
-            let side = |p: [f64; 3]| {
-                orient2(drop_axis(e0, axis), drop_axis(e1, axis), drop_axis(p, axis))
-            };
+            let side =
+                |p: [f64; 3]| orient2(drop_axis(e0, axis), drop_axis(e1, axis), drop_axis(p, axis));
             return side(a[ka]) == side(b[kb]);
         }
         _ => return true,
@@ -262,7 +310,10 @@ fn covers_perturbed(a: [f64; 2], b: [f64; 2], c: [f64; 2], q: [f64; 2]) -> i8 {
 /// the signed count of triangles above `p` along the vertical through `p` (perturbed
 /// symbolically in x and y, so shared edges and corners count once), counter-clockwise seen
 /// from above counting +1. For an outward-oriented closed surface it is 1 inside, 0 outside.
-pub(crate) fn winding_number<'a>(tris: impl Iterator<Item = &'a [[f64; 3]; 3]>, p: [f64; 3]) -> i32 {
+pub(crate) fn winding_number<'a>(
+    tris: impl Iterator<Item = &'a [[f64; 3]; 3]>,
+    p: [f64; 3],
+) -> i32 {
     let q = [p[0], p[1]];
     let mut w = 0;
     for t in tris {
@@ -298,17 +349,57 @@ mod tests {
     fn crossing_touching_and_apart_triangles() {
         let t = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 4.0, 0.0]];
         // Pierces t.
-        assert!(meet(t, [[1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]], NONE_A, NONE_B));
+        assert!(meet(
+            t,
+            [[1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
         // A corner resting on t's interior; an edge resting on t's edge.
-        assert!(meet(t, [[1.0, 1.0, 0.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]], NONE_A, NONE_B));
-        assert!(meet(t, [[1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [2.0, 0.0, 2.0]], NONE_A, NONE_B));
+        assert!(meet(
+            t,
+            [[1.0, 1.0, 0.0], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(meet(
+            t,
+            [[1.0, 0.0, 0.0], [3.0, 0.0, 0.0], [2.0, 0.0, 2.0]],
+            NONE_A,
+            NONE_B
+        ));
         // Just above, and beside the hypotenuse.
-        assert!(!meet(t, [[1.0, 1.0, 1e-300], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]], NONE_A, NONE_B));
-        assert!(!meet(t, [[2.0, 2.0 + 1e-15, -1.0], [3.0, 3.0, 1.0], [2.5, 2.5, 1.0]], NONE_A, NONE_B));
+        assert!(!meet(
+            t,
+            [[1.0, 1.0, 1e-300], [1.0, 1.0, 1.0], [2.0, 0.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(!meet(
+            t,
+            [[2.0, 2.0 + 1e-15, -1.0], [3.0, 3.0, 1.0], [2.5, 2.5, 1.0]],
+            NONE_A,
+            NONE_B
+        ));
         // Coplanar: overlapping, touching at a corner, apart.
-        assert!(meet(t, [[1.0, 1.0, 0.0], [5.0, 1.0, 0.0], [1.0, 5.0, 0.0]], NONE_A, NONE_B));
-        assert!(meet(t, [[4.0, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]], NONE_A, NONE_B));
-        assert!(!meet(t, [[4.1, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]], NONE_A, NONE_B));
+        assert!(meet(
+            t,
+            [[1.0, 1.0, 0.0], [5.0, 1.0, 0.0], [1.0, 5.0, 0.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(meet(
+            t,
+            [[4.0, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]],
+            NONE_A,
+            NONE_B
+        ));
+        assert!(!meet(
+            t,
+            [[4.1, 0.0, 0.0], [6.0, 0.0, 0.0], [6.0, 2.0, 0.0]],
+            NONE_A,
+            NONE_B
+        ));
     }
 
     #[test]
@@ -341,21 +432,22 @@ mod tests {
             (0..n).map(|k| (p(k), p(k + 1))).collect()
         };
         let v = [0.0; 3];
-        assert!(fan_is_flat_enough(v, &ring(6, &|_| 0.0)));
-        assert!(fan_is_flat_enough(v, &ring(7, &|k| 0.3 * (k as f64).sin())));
+        let flat = |fan: &[([f64; 3], [f64; 3])]| fan_is_flat_enough(v, fan.len(), |i| fan[i]);
+        assert!(flat(&ring(6, &|_| 0.0)));
+        assert!(flat(&ring(7, &|k| 0.3 * (k as f64).sin())));
         // A fan winding twice around its vertex (a screw) is not.
         let twice: Vec<_> = ring(7, &|_| 0.0)
             .into_iter()
             .chain(ring(7, &|_| 0.5))
             .collect();
-        assert!(!fan_is_flat_enough(v, &twice));
+        assert!(!flat(&twice));
         // A cube corner projects with a degenerate triangle: not certified, tested pairwise.
         let corner = [
             ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
             ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
             ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
         ];
-        assert!(!fan_is_flat_enough(v, &corner));
+        assert!(!flat(&corner));
     }
 
     #[test]

@@ -124,52 +124,84 @@ fn clusters(vertices: &[[f64; 3]], tol_mm: f64) -> Vec<Vec<u32>> {
     out
 }
 
+/// Cell side in tolerances: a point needs its neighbours' cells only within a tolerance of its
+/// cell's sides, a few percent of the points.
+const CELL_TOLS: f64 = 64.0;
+/// Largest cell coordinate: three of them pack into one `u64` key, in the order of the triple.
+const MAX_CELL: i64 = (1 << 21) - 1;
+/// Sorted entries each task scans (enough to make forking worth it).
+const CHUNK: usize = 4096;
+
 /// Every pair of vertices (lower index first) within `tol_mm` of each other, sorted. Vertices
-/// are bucketed in cells much larger than the tolerance, sorted by cell; a point needs the cells
-/// of its neighbours only when it lies within the tolerance of its own cell's side.
+/// are bucketed in cells (from the bounding box's corner) much larger than the tolerance and
+/// sorted by cell; a point needs the cells of its neighbours only when it lies within the
+/// tolerance of its own cell's side, which is noted beside it before sorting, so that on a mesh
+/// with nothing to weld (where this is all welding costs) few positions are looked up again.
 fn close_pairs(vertices: &[[f64; 3]], tol_mm: f64) -> Vec<(u32, u32)> {
-    let cell = 32.0 * tol_mm;
-    let key = |p: [f64; 3]| p.map(|x| (x / cell).floor() as i64);
-    let mut keyed: Vec<([i64; 3], u32)> = vertices
+    let (lo, hi) = super::bounds_of(vertices);
+    let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+    // Coarser where the tolerance is tiny against the extent, so coordinates fit 21 bits.
+    let cell = (CELL_TOLS * tol_mm).max(extent / (MAX_CELL - 1) as f64);
+    let coord = |x: f64, k: usize| floor((x - lo[k]) / cell);
+    let pack = |c: [i64; 3]| (c[0] as u64) << 42 | (c[1] as u64) << 21 | c[2] as u64;
+    // (cell, vertex, sides): bit 2k of sides set when the vertex lies within the tolerance of
+    // its cell's lower side along axis k, bit 2k + 1 of the upper one.
+    let mut keyed: Vec<(u64, u32, u32)> = vertices
         .par_iter()
         .enumerate()
-        .map(|(v, &p)| (key(p), v as u32))
+        .map(|(v, p)| {
+            let own = [0, 1, 2].map(|k| coord(p[k], k));
+            let sides = (0..3).fold(0, |m, k| {
+                let below = (coord(p[k] - tol_mm, k) < own[k]) as u32;
+                let above = (coord(p[k] + tol_mm, k) > own[k]) as u32;
+                m | below << (2 * k) | above << (2 * k + 1)
+            });
+            (pack(own), v as u32, sides)
+        })
         .collect();
     keyed.par_sort_unstable();
     let tol2 = tol_mm * tol_mm;
-    let close = |a: u32, b: u32| {
-        let (p, q) = (vertices[a as usize], vertices[b as usize]);
+    let close = |p: [f64; 3], b: u32| {
+        let q = vertices[b as usize];
         (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>() <= tol2
     };
-    let mut pairs: Vec<(u32, u32)> = (0..keyed.len())
-        .into_par_iter()
-        .with_min_len(4096)
-        .flat_map_iter(|i| {
-            let (k, v) = keyed[i];
-            let p = vertices[v as usize];
+    let mut pairs: Vec<(u32, u32)> = keyed
+        .par_chunks(CHUNK)
+        .enumerate()
+        .flat_map_iter(|(n, chunk)| {
             let mut found = Vec::new();
-            // The same cell, after this entry.
-            let mut j = i + 1;
-            while j < keyed.len() && keyed[j].0 == k {
-                if close(v, keyed[j].1) {
-                    found.push((v.min(keyed[j].1), v.max(keyed[j].1)));
+            for (j, &(k, v, sides)) in chunk.iter().enumerate() {
+                let i = n * CHUNK + j;
+                let rest = &keyed[i + 1..];
+                let alone = rest.first().is_none_or(|e| e.0 != k);
+                if alone && sides == 0 {
+                    continue;
                 }
-                j += 1;
-            }
-            // Neighbouring cells within reach: a pair across cells is found from the lower one.
-            let lo = p.map(|x| ((x - tol_mm) / cell).floor() as i64);
-            let hi = p.map(|x| ((x + tol_mm) / cell).floor() as i64);
-            if lo != k || hi != k {
-                for x in lo[0]..=hi[0] {
-                    for y in lo[1]..=hi[1] {
-                        for z in lo[2]..=hi[2] {
-                            let c = [x, y, z];
-                            if c <= k {
+                let p = vertices[v as usize];
+                // The same cell, after this entry.
+                for e in rest.iter().take_while(|e| e.0 == k) {
+                    if close(p, e.1) {
+                        found.push((v.min(e.1), v.max(e.1)));
+                    }
+                }
+                if sides == 0 {
+                    continue;
+                }
+                // Neighbouring cells within reach: a pair across cells is found from the lower
+                // one, so only later entries are searched.
+                let own = [42, 21, 0].map(|s| (k >> s) as i64 & MAX_CELL);
+                let from = [0, 1, 2].map(|a| (own[a] - (sides >> (2 * a) & 1) as i64).max(0));
+                let to = [0, 1, 2].map(|a| own[a] + (sides >> (2 * a + 1) & 1) as i64);
+                for x in from[0]..=to[0] {
+                    for y in from[1]..=to[1] {
+                        for z in from[2]..=to[2] {
+                            if [x, y, z] <= own {
                                 continue;
                             }
-                            let s = keyed.partition_point(|e| e.0 < c);
-                            for e in keyed[s..].iter().take_while(|e| e.0 == c) {
-                                if close(v, e.1) {
+                            let c = pack([x, y, z]);
+                            let s = first_at_least(rest, c);
+                            for e in rest[s..].iter().take_while(|e| e.0 == c) {
+                                if close(p, e.1) {
                                     found.push((v.min(e.1), v.max(e.1)));
                                 }
                             }
@@ -183,6 +215,24 @@ fn close_pairs(vertices: &[[f64; 3]], tol_mm: f64) -> Vec<(u32, u32)> {
     pairs.sort_unstable();
     pairs.dedup();
     pairs
+}
+
+/// `x` rounded down to a whole number, inline (`f64::floor` is a library call on baseline
+/// x86-64, and this runs a few times per vertex).
+fn floor(x: f64) -> i64 {
+    let t = x as i64;
+    t - ((t as f64) > x) as i64
+}
+
+/// The first position in `sorted` whose key is at least `key`, searched outward from the start
+/// (neighbouring cells are usually near).
+fn first_at_least(sorted: &[(u64, u32, u32)], key: u64) -> usize {
+    let mut end = 1;
+    while end < sorted.len() && sorted[end - 1].0 < key {
+        end *= 2;
+    }
+    let from = end / 2;
+    from + sorted[from..end.min(sorted.len())].partition_point(|e| e.0 < key)
 }
 
 /// Merges inside each cluster, closest pairs first, each only if the edges at the merged vertex

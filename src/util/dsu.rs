@@ -18,12 +18,19 @@ impl Dsu {
 
     /// Representative of `x`'s set.
     pub fn find(&mut self, mut x: u32) -> u32 {
-        while self.parent[x as usize] != x {
+        // Path halving: each visited element skips to its grandparent.
+        loop {
             let p = self.parent[x as usize];
-            self.parent[x as usize] = self.parent[p as usize];
-            x = self.parent[x as usize];
+            if p == x {
+                return x;
+            }
+            let g = self.parent[p as usize];
+            if g == p {
+                return p;
+            }
+            self.parent[x as usize] = g;
+            x = g;
         }
-        x
     }
 
     /// Representative of `x`'s set, without shortening paths (for shared, read-only use).
@@ -36,7 +43,12 @@ impl Dsu {
 
     /// Merge the sets of `a` and `b`; returns the new representative.
     pub fn union(&mut self, a: u32, b: u32) -> u32 {
-        let (mut ra, mut rb) = (self.find(a), self.find(b));
+        // Usually both already hang from one root (paths are halved as they are walked).
+        let (pa, pb) = (self.parent[a as usize], self.parent[b as usize]);
+        if pa == pb {
+            return self.find(pa);
+        }
+        let (mut ra, mut rb) = (self.find(pa), self.find(pb));
         if ra == rb {
             return ra;
         }
@@ -78,5 +90,17 @@ mod tests {
         let (l, k) = d.labels();
         assert_eq!(k, 3);
         assert_eq!(l, vec![0, 1, 2, 0, 0]);
+    }
+
+    #[test]
+    fn long_chains_and_repeated_unions_keep_one_representative() {
+        let mut d = Dsu::new(1000);
+        for i in (1..1000).rev() {
+            d.union(i, i - 1);
+            d.union(i - 1, i);
+        }
+        let r = d.find(999);
+        assert!((0..1000).all(|i| d.root(i) == r && d.find(i) == r));
+        assert_eq!(d.labels(), (vec![0; 1000], 1));
     }
 }

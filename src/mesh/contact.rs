@@ -246,11 +246,9 @@ fn flat_fans(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Vec<bool> {
 /// Fans up to this size are checked for closure without the heap.
 const FAN: usize = 16;
 
-/// Whether the edges opposite a vertex (one per triangle around it) close up: every vertex
-/// starts as many of them as it ends, as around every vertex of a closed mesh. The fan
-/// certificate counts how often they wind around the vertex along one ray, which says the fan
-/// covers the plane around it once only for closed ones (a loose triangle on a closed fan might
-/// overlap it).
+/// Whether the edges opposite a vertex (one per triangle around it) close up, as around every
+/// vertex of a closed mesh: every corner starts as many as it ends. The fan certificate counts
+/// windings along one ray, which proves single cover only for closed ones.
 fn closed_link(links: &[(u32, u32)]) -> bool {
     let n = links.len();
     if n < 3 {
@@ -278,12 +276,15 @@ fn closed_link(links: &[(u32, u32)]) -> bool {
 /// edges.
 pub(crate) fn scan(vertices: &[[f64; 3]], faces: &[[u32; 3]]) -> Contacts {
     let curve = Morton::new(vertices);
-    // The fans' certificates (partly sequential) beside the keys (parallel).
-    let (mut keys, flat) = rayon::join(
-        || keys(vertices, faces, &curve),
+    // The fans' certificates (partly sequential) beside the keys and their (sequential) sort.
+    let (keys, flat) = rayon::join(
+        || {
+            let mut keys = keys(vertices, faces, &curve);
+            sort(vertices, faces, &curve, &mut keys);
+            keys
+        },
         || flat_fans(vertices, faces),
     );
-    sort(vertices, faces, &curve, &mut keys);
     if keys.len() < 2 {
         return Contacts::default();
     }

@@ -1,4 +1,4 @@
-//! What the shell intersection test and the union cost in `Mesh::build`: each case built with the
+//! What the solid rule costs in `Mesh::build` on 1, 2, 10 and 100 shells: each case built with the
 //! check off (as for generated meshes) and on (as for loaded files), best of 3, with the volume;
 //! then the contact scan alone and the weld on the 1 M-triangle torus, best of 5.
 //!
@@ -56,6 +56,15 @@ fn cases() {
                 s.join(sphere([15.0 * i as f64, 0.0, 0.0], 10.0))
             })
         }),
+        (
+            "100 2k-triangle spheres in a 10 x 10 grid, each crossing its neighbours",
+            {
+                (1..100).fold(uv_sphere([0.0; 3], 10.0, 20, 50), |s, i| {
+                    let (x, y) = ((i % 10) as f64 * 15.0, (i / 10) as f64 * 15.0);
+                    s.join(uv_sphere([x, y, 0.0], 10.0, 20, 50))
+                })
+            },
+        ),
     ];
     for (name, soup) in cases {
         let mut line = format!("{name} ({} triangles):", soup.faces.len());

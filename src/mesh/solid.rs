@@ -88,15 +88,23 @@ pub(super) fn resolve(
     if !union {
         return Err(Error::mesh(source, format!("{found}. {}", refuse_hint())));
     }
-    let self_crossing = contacts
-        .samples
-        .iter()
-        .any(|c| shells.of_face[c.faces[0] as usize] == shells.of_face[c.faces[1] as usize]);
+    let outward = shells.volume.iter().all(|&v| v > 0.0);
+    let self_crossing = if contacts.count <= contacts.samples.len() {
+        contacts
+            .samples
+            .iter()
+            .any(|c| shells.of_face[c.faces[0] as usize] == shells.of_face[c.faces[1] as usize])
+    } else {
+        // Too many contacts to have kept them all: scan each shell alone (it costs what the
+        // whole scan did; the robust rebuild it may spare costs far more).
+        !outward
+            || shells.faces_of.iter().any(|fs| {
+                let own: Vec<[u32; 3]> = fs.iter().map(|&f| faces[f as usize]).collect();
+                contact::scan(&vertices, &own).count > 0
+            })
+    };
     // The exact engine's union is enough (and faster) for disjointly meshed outward parts.
-    let plain_union = matched.nonmanifold == 0
-        && !self_crossing
-        && contacts.count <= contacts.samples.len()
-        && shells.volume.iter().all(|&v| v > 0.0);
+    let plain_union = matched.nonmanifold == 0 && !self_crossing && outward;
     let (sv, sf) = boolean(&vertices, &faces, &shells, plain_union)
         .map_err(|m| Error::mesh(source, format!("{found}, and the mesh boolean failed: {m}")))?;
     if sf.is_empty() {

@@ -17,22 +17,9 @@ use buoyant::util::timings::Timings;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 
-/// Write the soup as a binary STL (f32, as most downloads are).
+/// Write the soup as a binary STL (f32, as most downloads are); its path.
 fn write_stl(dir: &Path, name: &str, s: &Soup) -> PathBuf {
-    let mut b = vec![0u8; 80];
-    b.extend((s.faces.len() as u32).to_le_bytes());
-    for f in &s.faces {
-        b.extend([0u8; 12]);
-        for &v in f {
-            for c in s.vertices[v as usize] {
-                b.extend((c as f32).to_le_bytes());
-            }
-        }
-        b.extend([0u8; 2]);
-    }
-    let p = dir.join(name);
-    std::fs::write(&p, b).unwrap();
-    p
+    PathBuf::from(common::write_file(dir, name, common::soup_binary_stl(s)))
 }
 
 /// Design options for a small part: 3 mm walls, 2 mm overlaps, the given up direction and
@@ -281,18 +268,11 @@ fn a_weld_that_would_break_the_mesh_is_left_apart_and_the_rest_merged() {
     s.faces[f][slot] = n;
     let dir = tempfile::tempdir().unwrap();
     // f64 text, so the 1e-6 and 1e-9 gaps survive.
-    let mut t = String::from("solid w\n");
-    for f in &s.faces {
-        t.push_str(" facet normal 0 0 0\n  outer loop\n");
-        for &v in f {
-            let p = s.vertices[v as usize];
-            t.push_str(&format!("   vertex {:e} {:e} {:e}\n", p[0], p[1], p[2]));
-        }
-        t.push_str("  endloop\n endfacet\n");
-    }
-    t.push_str("endsolid w\n");
-    let file = dir.path().join("weld.stl");
-    std::fs::write(&file, t).unwrap();
+    let file = PathBuf::from(common::write_file(
+        dir.path(),
+        "weld.stl",
+        common::soup_ascii_stl(&s),
+    ));
     let o = common::run_here(&[
         "analyze",
         file.to_str().unwrap(),

@@ -40,22 +40,9 @@ fn volume(s: &Soup) -> (f64, String) {
     (m.volume_and_centroid().0, w.join("\n"))
 }
 
-/// Write the soup as an ASCII STL exactly as given (17 significant digits, so f64 positions
-/// survive): no validation, no re-orientation.
+/// Write the soup as an ASCII STL exactly as given; its path.
 fn write_soup(dir: &Path, name: &str, s: &Soup) -> String {
-    let mut t = String::from("solid t\n");
-    for f in &s.faces {
-        t.push_str(" facet normal 0 0 0\n  outer loop\n");
-        for &v in f {
-            let p = s.vertices[v as usize];
-            t.push_str(&format!("   vertex {:e} {:e} {:e}\n", p[0], p[1], p[2]));
-        }
-        t.push_str("  endloop\n endfacet\n");
-    }
-    t.push_str("endsolid t\n");
-    let p = dir.join(name);
-    std::fs::write(&p, t).unwrap();
-    p.to_string_lossy().into_owned()
+    common::write_file(dir, name, common::soup_ascii_stl(s))
 }
 
 /// `buoyant analyze FILE --waterline W --json` plus `extra`, and its stderr.

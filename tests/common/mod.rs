@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use buoyant::layout::job::{Job, JobPart, Polyline, Sheet};
-use buoyant::mesh::shapes::cuboid;
+use buoyant::mesh::shapes::{Soup, cuboid};
 use buoyant::util::geom2d::{Polygon, ring_contains};
 
 /// A square ring (mm).
@@ -205,4 +205,36 @@ pub fn design_of(stl: &Path, waterline: &str, out: &Path) -> buoyant::design::De
     ]);
     assert!(o.status.success(), "design failed: {}", err(&o));
     buoyant::verify::read_design(out).unwrap()
+}
+
+/// The soup as an ASCII STL exactly as given (shortest round-trip digits, so f64 positions
+/// survive): no validation, no re-orientation.
+pub fn soup_ascii_stl(s: &Soup) -> String {
+    let mut t = String::from("solid t\n");
+    for f in &s.faces {
+        t.push_str(" facet normal 0 0 0\n  outer loop\n");
+        for &v in f {
+            let p = s.vertices[v as usize];
+            t.push_str(&format!("   vertex {:e} {:e} {:e}\n", p[0], p[1], p[2]));
+        }
+        t.push_str("  endloop\n endfacet\n");
+    }
+    t.push_str("endsolid t\n");
+    t
+}
+
+/// The soup as a binary STL (f32, as most downloads are), exactly as given.
+pub fn soup_binary_stl(s: &Soup) -> Vec<u8> {
+    let mut b = vec![0u8; 80];
+    b.extend((s.faces.len() as u32).to_le_bytes());
+    for f in &s.faces {
+        b.extend([0u8; 12]);
+        for &v in f {
+            for c in s.vertices[v as usize] {
+                b.extend((c as f32).to_le_bytes());
+            }
+        }
+        b.extend([0u8; 2]);
+    }
+    b
 }

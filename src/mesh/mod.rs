@@ -407,13 +407,18 @@ impl Mesh {
         faces: Vec<[u32; 3]>,
         neighbors: Vec<[u32; 3]>,
     ) -> Mesh {
-        let mut dsu = Dsu::new(faces.len());
-        for (f, nb) in neighbors.iter().enumerate() {
-            for &g in nb {
-                dsu.union(f as u32, g);
-            }
-        }
-        let (shell_of_face, shells) = dsu.labels();
+        let (shell_of_face, shells) = shell_labels(&neighbors);
+        Mesh::with_shells(vertices, faces, neighbors, shell_of_face, shells)
+    }
+
+    /// A mesh from matched faces whose shells are already labelled ([`shell_labels`]).
+    fn with_shells(
+        vertices: Vec<[f64; 3]>,
+        faces: Vec<[u32; 3]>,
+        neighbors: Vec<[u32; 3]>,
+        shell_of_face: Vec<u32>,
+        shells: usize,
+    ) -> Mesh {
         Mesh {
             vertices,
             faces,
@@ -440,6 +445,20 @@ impl Mesh {
         stl_io::write_stl(&mut buf, tris.iter()).map_err(|e| Error::io(path, e))?;
         crate::util::fsutil::write_atomic(path, &buf)
     }
+}
+
+/// Each face's shell (faces connected across matched edges, numbered in order of first face)
+/// and how many there are.
+fn shell_labels(neighbors: &[[u32; 3]]) -> (Vec<u32>, usize) {
+    let mut dsu = Dsu::new(neighbors.len());
+    for (f, nb) in neighbors.iter().enumerate() {
+        for &g in nb {
+            if g != u32::MAX {
+                dsu.union(f as u32, g);
+            }
+        }
+    }
+    dsu.labels()
 }
 
 /// Every triangle turned over, `neighbors` (per face and local edge) kept in step.

@@ -33,7 +33,6 @@ use super::contact::{self, Contacts};
 use super::edges::{Matched, match_edges};
 use super::exact::winding_number;
 use super::{Mesh, det3, drop_degenerate, fmt_point, sub, turn_over};
-use crate::util::dsu::Dsu;
 use crate::{Error, Result};
 
 /// How many shells, pairs or places a warning names before it counts the rest.
@@ -60,7 +59,15 @@ pub(super) fn resolve(
     if contacts.count == 0 && matched.nonmanifold == 0 {
         let keep = shells.straddling(&vertices, &faces);
         if keep.iter().all(|&k| k) {
-            return Ok(Mesh::with_neighbors(vertices, faces, matched.neighbors));
+            // The shells as labelled here are the mesh's: label them once.
+            let Shells { of_face, count, .. } = shells;
+            return Ok(Mesh::with_shells(
+                vertices,
+                faces,
+                matched.neighbors,
+                of_face,
+                count,
+            ));
         }
         let left_out = shells.left_out(&keep);
         if !union {
@@ -179,15 +186,7 @@ struct Shells {
 
 impl Shells {
     fn of(vertices: &[[f64; 3]], faces: &[[u32; 3]], neighbors: &[[u32; 3]]) -> Shells {
-        let mut dsu = Dsu::new(faces.len());
-        for (f, nb) in neighbors.iter().enumerate() {
-            for &g in nb {
-                if g != u32::MAX {
-                    dsu.union(f as u32, g);
-                }
-            }
-        }
-        let (of_face, count) = dsu.labels();
+        let (of_face, count) = super::shell_labels(neighbors);
         let (lo, hi) = super::bounds_of(vertices);
         let o = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
         let mut s = Shells {

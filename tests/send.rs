@@ -14,20 +14,13 @@ fn send(dir: &Path, gcode: &str, extra: &[&str]) -> std::process::Output {
     run(dir, &args)
 }
 
-/// The simulator's closing account printed by `--port sim`.
-fn assert_laser_off(stderr: &str) {
-    assert!(
-        stderr.contains("sim: laser off"),
-        "laser not off at the end:\n{stderr}"
-    );
-}
-
-#[test]
-fn full_job_streams_clean_through_the_binary() {
+/// A folder holding `job.json` (a grid of `n` squares) and its `job.gcode` for
+/// generic-grbl-diode, and the output of the `gcode` run that wrote it.
+fn grid_gcode(n: usize) -> (tempfile::TempDir, std::process::Output) {
     let d = tempfile::tempdir().unwrap();
     std::fs::write(
         d.path().join("job.json"),
-        serde_json::to_string(&common::grid_job(24)).unwrap(),
+        serde_json::to_string(&common::grid_job(n)).unwrap(),
     )
     .unwrap();
     let o = run(
@@ -42,6 +35,20 @@ fn full_job_streams_clean_through_the_binary() {
         ],
     );
     assert!(o.status.success(), "{}", err(&o));
+    (d, o)
+}
+
+/// The simulator's closing account printed by `--port sim`.
+fn assert_laser_off(stderr: &str) {
+    assert!(
+        stderr.contains("sim: laser off"),
+        "laser not off at the end:\n{stderr}"
+    );
+}
+
+#[test]
+fn full_job_streams_clean_through_the_binary() {
+    let (d, o) = grid_gcode(24);
     assert!(out(&o).contains("estimated time"), "{}", out(&o));
     let o = send(d.path(), "job.gcode", &["--sim", "speedup=200"]);
     let e = err(&o);
@@ -66,6 +73,10 @@ fn every_fault_ends_with_laser_off_message_and_failure() {
         ),
         (
             &["--sim", "delay-ok=100:300", "--ack-timeout-s", "0.5"],
+            "never answered",
+        ),
+        (
+            &["--sim", "stall=100", "--ack-timeout-s", "0.5"],
             "never answered",
         ),
         (&["--sim", "garble=100"], "unreadable reply"),
@@ -390,4 +401,34 @@ fn machines_ports_and_bad_inputs() {
         "{}",
         err(&o)
     );
+}
+
+#[test]
+fn gcode_for_another_machine_is_refused_before_streaming() {
+    let (d, _) = grid_gcode(6);
+    let o = send(
+        d.path(),
+        "job.gcode",
+        &["--machine", "k40-grbl", "--sim", "speedup=200"],
+    );
+    let e = err(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("written for machine generic-grbl-diode") && e.contains("--force"),
+        "{e}"
+    );
+    // Nothing reached the board.
+    assert!(e.contains("program lines 0"), "{e}");
+    assert_laser_off(&e);
+    // --force sends it, with a warning; the file's own machine sends it cleanly.
+    let o = send(
+        d.path(),
+        "job.gcode",
+        &["--machine", "k40-grbl", "--force", "--sim", "speedup=200"],
+    );
+    let e = err(&o);
+    assert!(!e.contains("program lines 0"), "{e}");
+    assert_laser_off(&e);
+    let o = send(d.path(), "job.gcode", &["--sim", "speedup=200"]);
+    assert!(o.status.success(), "{}", err(&o));
 }

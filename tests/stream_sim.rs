@@ -216,3 +216,44 @@ fn seeded_random_faults_always_end_safely() {
         assert_eq!(s.rx_overflow_bytes, 0, "seed {seed}");
     }
 }
+
+#[test]
+fn a_board_idle_with_blocks_left_and_nothing_moving_is_a_stall() {
+    let m = machine();
+    let program = Program::parse(&common::short_lines(400));
+    // With planner counts in the reports ($10=3: they show blocks left, so only the position
+    // tells) and without ($10=1: buoyant sets $10 for the run and must put it back).
+    for mask in [3.0, 1.0] {
+        let mut cfg = SimConfig::for_machine(&m);
+        cfg.speedup = 100.0;
+        cfg.settings.insert(10, mask);
+        cfg.faults.stall_at_line = Some(120);
+        let port = SimPort::new(cfg);
+        let opts = SendOptions {
+            ack_timeout: Duration::from_millis(300),
+            ..Default::default()
+        };
+        let t = std::time::Instant::now();
+        // In a thread: a streamer that misses the stall waits forever, and the test must fail.
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (mut p, prog, mach) = (port.clone(), program.clone(), m.clone());
+        std::thread::spawn(move || {
+            let _ = tx.send(send(&mut p, &prog, &mach, &opts).map(|_| ()));
+        });
+        let e = rx
+            .recv_timeout(Duration::from_secs(60))
+            .expect("send did not stop on a stalled board")
+            .expect_err("a stall must fail the run")
+            .to_string();
+        assert!(
+            e.contains("never answered") && e.contains("last acknowledged line"),
+            "$10={mask}: {e}"
+        );
+        assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+        let s = port.finish(60.0);
+        assert!(!s.laser_on, "$10={mask}: laser left on");
+        let sim = port.sim();
+        let g = sim.lock().unwrap();
+        assert_eq!(g.settings().get(&10), Some(&mask), "$10 not restored");
+    }
+}

@@ -737,3 +737,67 @@ fn a_model_too_big_for_a_live_preview_is_refused_at_once() {
     assert_eq!(a.status, 200, "{}", a.text);
     assert_eq!(a.json()["plywood"], true, "{}", a.text);
 }
+
+/// A `/proc/PID/status` field in KiB (`VmRSS`, `VmHWM`).
+fn proc_kib(pid: u32, field: &str) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {field} in {status}"))
+}
+
+#[test]
+fn oversized_requests_are_refused_from_their_head() {
+    let dir = tempfile::tempdir().unwrap();
+    let spot = data("spot.stl");
+    let s = Server::start(dir.path(), &[spot.to_str().unwrap(), "--max-upload", "1"]);
+    let host = s.host();
+    // A Content-Length beyond the limit is answered 413 from the head alone: the body it
+    // announces is never waited for nor allocated.
+    for (path, length, limit) in [
+        ("/api/analyze", 100_000_000_000u64, "1 MiB"),
+        ("/api/upload", 100_000_000_000, "1 MiB"),
+        ("/api/upload", 10_737_418_240, "1 MiB"),
+    ] {
+        let t = std::time::Instant::now();
+        let a = s.raw(&format!(
+            "POST {path} HTTP/1.1\r\nHost: {host}\r\nContent-Length: {length}\r\n\r\n{{}}"
+        ));
+        assert_eq!(a.status, 413, "{path} {length}: {}", a.text);
+        let msg = a.json()["error"].as_str().unwrap().to_string();
+        assert!(msg.contains(limit) && msg.contains("GiB"), "{msg}");
+        assert!(t.elapsed().as_secs_f64() < 5.0, "{:?}", t.elapsed());
+        alive(&s);
+    }
+    // A chunked body cannot be sized before reading: refused, not read.
+    let a = s.raw(&format!(
+        "POST /api/analyze HTTP/1.1\r\nHost: {host}\r\nTransfer-Encoding: chunked\r\n\r\n2\r\n{{}}\r\n0\r\n\r\n"
+    ));
+    assert_eq!(a.status, 411, "{}", a.text);
+    // Headers over the 64 KiB cap: 431.
+    let a = s.raw(&format!(
+        "GET /api/mesh HTTP/1.1\r\nHost: {host}\r\nX-Big: {}\r\n\r\n",
+        "a".repeat(100 << 10)
+    ));
+    assert_eq!(a.status, 431, "{}", a.text);
+    assert!(a.text.contains("64 KiB"), "{}", a.text);
+    alive(&s);
+    // A 100 MB header streamed at the server does not grow it: it stops reading at the cap.
+    let hwm = proc_kib(s.pid(), "VmHWM");
+    {
+        use std::io::Write;
+        let mut c = std::net::TcpStream::connect(&host).unwrap();
+        let _ = c.write_all(format!("GET / HTTP/1.1\r\nHost: {host}\r\nX-Big: ").as_bytes());
+        let chunk = vec![b'a'; 1 << 20];
+        for _ in 0..100 {
+            if c.write_all(&chunk).is_err() {
+                break;
+            }
+        }
+    }
+    alive(&s);
+    let grown_mib = (proc_kib(s.pid(), "VmHWM") - hwm) as f64 / 1024.0;
+    assert!(grown_mib < 16.0, "the server grew by {grown_mib:.1} MiB");
+}

@@ -267,14 +267,15 @@ pub(crate) struct LinkArgs {
     /// Folder of extra machine profiles.
     #[arg(long)]
     pub(crate) machines: Option<PathBuf>,
-    /// Cut even if GRBL's $32 / $30 do not match the machine profile.
+    /// Cut even if GRBL's $32 / $30 do not match the machine profile, or the G-code's header
+    /// names another machine.
     #[arg(long)]
     pub(crate) force: bool,
     /// Seconds an answer may be missing while GRBL is idle before giving up.
     #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 10.0)]
     pub(crate) ack_timeout_s: f64,
     /// Simulator options KEY=VALUE (speedup=F, motion-speedup=F, set=N:V, drop-after=BYTES,
-    /// delay-ok=LINE:S, lose-ok=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE,
+    /// delay-ok=LINE:S, lose-ok=LINE, stall=LINE, garble=LINE, error=LINE:CODE, alarm=LINE:CODE,
     /// laser-log=PATH).
     #[arg(long = "sim")]
     pub(crate) sim: Vec<String>,

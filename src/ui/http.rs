@@ -1,25 +1,20 @@
-//! One request: read its body within the limit, route it, answer; a panic in a handler becomes a
-//! 500 answer and the server goes on.
+//! One request: admitted from its head (host, origin, client, body size), routed, answered; a
+//! panic in a handler becomes a 500 answer and the server goes on.
 
-use std::io::Read;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
 
 use serde_json::Value;
-use tiny_http::{Header, Method, Request, Response};
 
 use crate::ui::State;
 use crate::ui::jobs::panic_text;
 use crate::ui::latest::{CLIENT_HEADER, client_id};
 use crate::ui::request::ApiError;
+use crate::ui::server::{Head, Method};
 use crate::ui::{api, work};
 
 /// Largest JSON body (bytes): the page's requests are a few hundred bytes.
 const MAX_JSON_BYTES: u64 = 1 << 20;
-
-/// Most bytes of an oversized body read and dropped before answering 413, so the client sees
-/// the answer instead of a reset connection; a bigger one is cut off.
-const MAX_DRAIN_BYTES: u64 = 256 << 20;
 
 /// The page, embedded at build time.
 const PAGE: &[(&str, &str, &str)] = &[
@@ -52,9 +47,12 @@ const PAGE: &[(&str, &str, &str)] = &[
 
 /// An answer: status, content type and bytes.
 pub(super) struct Answer {
-    status: u16,
-    content_type: &'static str,
-    body: Vec<u8>,
+    /// HTTP status.
+    pub(super) status: u16,
+    /// The `Content-Type`.
+    pub(super) content_type: &'static str,
+    /// The bytes.
+    pub(super) body: Vec<u8>,
 }
 
 impl Answer {
@@ -80,21 +78,13 @@ impl Answer {
     }
 }
 
-/// The value of header `name` (case-insensitive), if any.
-fn header<'a>(req: &'a Request, name: &str) -> Option<&'a str> {
-    req.headers()
-        .iter()
-        .find(|h| h.field.as_str().as_str().eq_ignore_ascii_case(name))
-        .map(|h| h.value.as_str())
-}
-
 /// Refuse requests another web page could make the user's browser send. A `Host` other than the
 /// server's own name is DNS rebinding (a foreign site's name pointed at 127.0.0.1, reading the
 /// model and jobs); an `Origin` other than the page's own is a foreign site posting (uploading,
 /// starting designs), which browsers send even in `no-cors` mode. Clients that are not browsers
 /// send no `Origin`.
-fn check_origin(req: &Request, port: u16, listen: std::net::IpAddr) -> Result<(), ApiError> {
-    let host = header(req, "Host").unwrap_or("");
+fn check_origin(req: &Head, port: u16, listen: std::net::IpAddr) -> Result<(), ApiError> {
+    let host = req.header("Host").unwrap_or("");
     let own = [
         format!("127.0.0.1:{port}"),
         format!("localhost:{port}"),
@@ -115,7 +105,7 @@ fn check_origin(req: &Request, port: u16, listen: std::net::IpAddr) -> Result<()
             ),
         ));
     }
-    if let Some(origin) = header(req, "Origin")
+    if let Some(origin) = req.header("Origin")
         && !origin.eq_ignore_ascii_case(&format!("http://{host}"))
     {
         return Err(ApiError::new(
@@ -128,45 +118,23 @@ fn check_origin(req: &Request, port: u16, listen: std::net::IpAddr) -> Result<()
     Ok(())
 }
 
-/// Serve `req` and answer it.
-pub(super) fn handle(state: &Arc<State>, mut req: Request) {
-    let method = req.method().clone();
-    let url = req.url().to_string();
-    let path = url.split('?').next().unwrap_or("").to_string();
-    let limit = if path == "/api/upload" {
+/// Check a request before its body is read: its `Host` and `Origin`, its client id, and that
+/// the `length` (bytes) its head announces is within the endpoint's limit (413 otherwise, from
+/// the length alone). The client id on success.
+pub(super) fn admit(state: &Arc<State>, head: &Head, length: u64) -> Result<String, ApiError> {
+    check_origin(head, state.port, state.opts.listen)?;
+    let client = client_id(head.header(CLIENT_HEADER))?;
+    let limit = if path_of(head) == "/api/upload" {
         state.opts.max_upload_bytes
     } else {
         MAX_JSON_BYTES
     };
-    let checked = check_origin(&req, state.port, state.opts.listen)
-        .and_then(|()| client_id(header(&req, CLIENT_HEADER)));
-    let answer = match checked.and_then(|client| Ok((client, read_body(&mut req, limit)?))) {
-        Ok((client, body)) => catch_unwind(AssertUnwindSafe(|| {
-            route(state, &method, &path, &client, &body)
-        }))
-        .unwrap_or_else(|p| Answer::error(&ApiError::new(500, panic_text(&*p)))),
-        Err(e) => Answer::error(&e),
-    };
-    let ctype = Header::from_bytes(&b"Content-Type"[..], answer.content_type.as_bytes());
-    let mut resp = Response::from_data(answer.body).with_status_code(answer.status);
-    if let Ok(h) = ctype {
-        resp = resp.with_header(h);
-    }
-    if let Ok(h) = Header::from_bytes(&b"Cache-Control"[..], &b"no-store"[..]) {
-        resp = resp.with_header(h);
-    }
-    // The client may have gone (a preview it aborted): nothing to do then.
-    let _ = req.respond(resp);
-}
-
-/// The body, at most `limit` bytes; a bigger one is a 413 (after reading and dropping what it
-/// sends, up to [`MAX_DRAIN_BYTES`]).
-fn read_body(req: &mut Request, limit: u64) -> Result<Vec<u8>, ApiError> {
-    let too_big = || {
-        ApiError::new(
+    if length > limit {
+        return Err(ApiError::new(
             413,
             format!(
-                "the request body is larger than the {} limit{}",
+                "the request body ({}) is larger than the {} limit{}",
+                human_bytes(length),
                 human_bytes(limit),
                 if limit == MAX_JSON_BYTES {
                     ""
@@ -174,28 +142,37 @@ fn read_body(req: &mut Request, limit: u64) -> Result<Vec<u8>, ApiError> {
                     "; decimate the mesh or start the server with a larger --max-upload (MB)"
                 }
             ),
-        )
-    };
-    let mut body = Vec::new();
-    let reader = req.as_reader();
-    reader
-        .take(limit + 1)
-        .read_to_end(&mut body)
-        .map_err(|e| ApiError::bad(format!("reading the request body: {e}")))?;
-    if body.len() as u64 > limit {
-        let _ = std::io::copy(
-            &mut req.as_reader().take(MAX_DRAIN_BYTES),
-            &mut std::io::sink(),
-        );
-        return Err(too_big());
+        ));
     }
-    Ok(body)
+    Ok(client)
+}
+
+/// The path of the request target (without its query).
+fn path_of(head: &Head) -> &str {
+    head.target.split('?').next().unwrap_or("")
+}
+
+/// The answer to an admitted request with its `body`; a panic in a handler becomes a 500.
+pub(super) fn answer(state: &Arc<State>, head: &Head, client: &str, body: &[u8]) -> Answer {
+    // HEAD is answered as GET; the server leaves the body out.
+    let method = match head.method {
+        Method::Head => Method::Get,
+        ref m => m.clone(),
+    };
+    catch_unwind(AssertUnwindSafe(|| {
+        route(state, &method, path_of(head), client, body)
+    }))
+    .unwrap_or_else(|p| Answer::error(&ApiError::new(500, panic_text(&*p))))
 }
 
 /// "64 MiB", "1 MiB", "512 KiB".
 fn human_bytes(n: u64) -> String {
-    if n >= 1 << 20 && n.is_multiple_of(1 << 20) {
+    if n >= 1 << 30 {
+        format!("{:.1} GiB", n as f64 / (1u64 << 30) as f64)
+    } else if n >= 1 << 20 && n.is_multiple_of(1 << 20) {
         format!("{} MiB", n >> 20)
+    } else if n >= 1 << 20 {
+        format!("{:.1} MiB", n as f64 / (1u64 << 20) as f64)
     } else if n >= 1 << 10 {
         format!("{:.0} KiB", n as f64 / 1024.0)
     } else {
@@ -315,5 +292,7 @@ mod tests {
         assert_eq!(human_bytes(64 << 20), "64 MiB");
         assert_eq!(human_bytes(1 << 20), "1 MiB");
         assert_eq!(human_bytes(512), "512 bytes");
+        assert_eq!(human_bytes(3 << 19), "1.5 MiB");
+        assert_eq!(human_bytes(100_000_000_000), "93.1 GiB");
     }
 }

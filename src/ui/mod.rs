@@ -10,7 +10,7 @@
 //!
 //! Modules: [`request`] (bodies and their checks), [`jobs`] (background work), [`latest`] (which
 //! preview is a page's latest), [`uploads`] (which upload files are kept), `api` (the preview
-//! endpoints), `work` (design, make, send), `http` (routing, bodies, responses); the page is in
+//! endpoints), `work` (design, make, send), `http` (admission, routing, answers), `server` (connections: bounded heads and bodies); the page is in
 //! `src/ui/page/`.
 
 mod api;
@@ -18,12 +18,13 @@ mod http;
 pub mod jobs;
 pub mod latest;
 pub mod request;
+mod server;
 pub mod uploads;
 mod work;
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -148,15 +149,16 @@ pub fn serve(opts: UiOptions) -> Result<()> {
         None => None,
     };
     let addr = SocketAddr::new(opts.listen, opts.port);
-    let server = tiny_http::Server::http(addr).map_err(|e| {
+    let listener = std::net::TcpListener::bind(addr).map_err(|e| {
         Error::Invalid(format!(
             "cannot listen on {addr}: {e}; pick another --port (0 picks a free one)"
         ))
     })?;
-    let bound = server
-        .server_addr()
-        .to_ip()
-        .ok_or_else(|| Error::Invalid("the server is not on an IP address".into()))?;
+    let bound = listener.local_addr().map_err(|e| {
+        Error::Invalid(format!(
+            "cannot read the address the server listens on: {e}"
+        ))
+    })?;
     let shown = match bound.ip() {
         IpAddr::V6(ip) => format!("[{ip}]"),
         IpAddr::V4(ip) => ip.to_string(),
@@ -165,16 +167,8 @@ pub fn serve(opts: UiOptions) -> Result<()> {
     use std::io::Write;
     let _ = std::io::stdout().flush();
     let state = Arc::new(State::new(opts, bound.port(), mesh));
-    while !state.opts.stop.load(Ordering::SeqCst) {
-        match server.recv_timeout(Duration::from_millis(100)) {
-            Ok(Some(req)) => {
-                let s = state.clone();
-                std::thread::spawn(move || http::handle(&s, req));
-            }
-            Ok(None) => {}
-            Err(e) => eprintln!("buoyant ui: {e}"),
-        }
-    }
+    server::run(&listener, &state)
+        .map_err(|e| Error::Invalid(format!("the server on {addr} stopped: {e}")))?;
     state.jobs.cancel_all();
     let t = Instant::now();
     while state.jobs.any_running() && t.elapsed() < Duration::from_secs(10) {

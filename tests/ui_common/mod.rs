@@ -101,6 +101,19 @@ impl Server {
         }
     }
 
+    /// The server's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.0.id()
+    }
+
+    /// `host:port` of the server.
+    pub fn host(&self) -> String {
+        self.url
+            .trim_start_matches("http://")
+            .trim_end_matches('/')
+            .to_string()
+    }
+
     fn at(&self, path: &str) -> String {
         format!("{}{}", self.url.trim_end_matches('/'), path)
     }

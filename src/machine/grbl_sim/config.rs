@@ -92,7 +92,7 @@ impl SimConfig {
     }
 
     /// Apply one `key=value` option: `speedup=F`, `motion-speedup=F`, `baud=N`, `set=N:V` (a `$`
-    /// setting), `drop-after=BYTES`, `delay-ok=LINE:SECONDS`, `lose-ok=LINE`, `garble=LINE`,
+    /// setting), `drop-after=BYTES`, `delay-ok=LINE:SECONDS`, `lose-ok=LINE`, `stall=LINE`, `garble=LINE`,
     /// `error=LINE:CODE`, `alarm=LINE:CODE`, `laser-log=PATH` (the laser log written at the end of
     /// the run, see [`crate::machine::grbl_sim::SimPort::save_laser_log`]).
     pub fn apply(&mut self, opt: &str) -> Result<()> {
@@ -127,6 +127,7 @@ impl SimConfig {
                 self.faults.delay_ok = Some((l as u64, s));
             }
             "lose-ok" => self.faults.lose_ok_at_line = Some(one(val)? as u64),
+            "stall" => self.faults.stall_at_line = Some(one(val)? as u64),
             "garble" => self.faults.garble_reply_at_line = Some(one(val)? as u64),
             "error" => {
                 let (l, c) = pair(val)?;

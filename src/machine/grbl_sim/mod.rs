@@ -74,6 +74,10 @@ pub struct Faults {
     pub delay_ok: Option<(u64, f64)>,
     /// Never answer `ok` to this program line (it still executes).
     pub lose_ok_at_line: Option<u64>,
+    /// Stall at this program line, as a real board was seen to: from then on nothing starts
+    /// moving, nothing more is read or answered (this line included), and the board reports
+    /// Idle although its planner still holds blocks (`Bf` shows them). A soft reset ends it.
+    pub stall_at_line: Option<u64>,
     /// Garble the reply to this program line.
     pub garble_reply_at_line: Option<u64>,
     /// Answer `error:N` to this program line: (line, N).
@@ -292,6 +296,8 @@ pub struct Grbl {
     v_current: f64,
     last_dir: Option<[f64; 2]>,
     hold: bool,
+    /// Stalled by [`Faults::stall_at_line`] until a soft reset.
+    stalled: bool,
     alarm: Option<u32>,
     check: bool,
     modal: Modal,
@@ -338,6 +344,7 @@ impl Grbl {
             v_current: 0.0,
             last_dir: None,
             hold: false,
+            stalled: false,
             alarm: None,
             check: false,
             modal: Modal::default(),
@@ -360,6 +367,11 @@ impl Grbl {
 
     fn byte_time(&self) -> f64 {
         10.0 / self.cfg.baud as f64
+    }
+
+    /// The `$` settings as they stand now (the host may have changed some).
+    pub fn settings(&self) -> &BTreeMap<u16, f64> {
+        &self.settings
     }
 
     fn setting(&self, n: u16) -> f64 {

@@ -22,6 +22,7 @@ impl Grbl {
         }
         if let Some(Pending::Until(u, r)) = &self.pending
             && *u <= t
+            && !self.stalled
         {
             let r = *r;
             self.pending = None;
@@ -58,7 +59,7 @@ impl Grbl {
     }
 
     pub(super) fn start_motion(&mut self) {
-        if self.exec.is_some() {
+        if self.exec.is_some() || self.stalled {
             return;
         }
         let accel = self.setting(120).max(1.0);
@@ -114,6 +115,9 @@ impl Grbl {
     /// The protocol main loop: resolve a waiting line, then pull characters and execute lines.
     pub(super) fn main_loop(&mut self) {
         loop {
+            if self.stalled {
+                return;
+            }
             if matches!(self.pending, Some(Pending::Room(..))) && !self.queue_pending_blocks() {
                 return;
             }

@@ -15,6 +15,9 @@ impl Grbl {
             SimState::Hold(self.exec.is_none())
         } else if self.check {
             SimState::Check
+        } else if self.stalled {
+            // What a stalled board was seen to say, with blocks still in its planner.
+            SimState::Idle
         } else if self.exec.is_some() || !self.queue.is_empty() {
             SimState::Run
         } else {
@@ -205,6 +208,7 @@ impl Grbl {
         self.in_semicolon = false;
         self.hold = false;
         self.check = false;
+        self.stalled = false;
         self.modal = Modal::default();
         if moving {
             self.raise_alarm(3);

@@ -44,6 +44,7 @@ impl<'p> Run<'p> {
             rejected: vec![false; program.lines.len()],
             last_ack_at: now,
             last_status: None,
+            still_since: None,
             last_poll: now - opts.status_interval,
             started: now,
             stream_s: 0.0,
@@ -153,7 +154,9 @@ impl Run<'_> {
                 if s.state == MachineState::Alarm {
                     return Err(Stop::Alarm(0, None));
                 }
-                self.last_status = Some((Instant::now(), s));
+                let now = Instant::now();
+                self.note_stillness(&s, now);
+                self.last_status = Some((now, s));
             }
             Reply::Banner(_) => return Err(Stop::Reset),
             Reply::Feedback(_) | Reply::Setting(..) => {}

@@ -107,6 +107,8 @@ pub struct ProgramLine {
 pub struct Program {
     /// The lines, in order.
     pub lines: Vec<ProgramLine>,
+    /// The machine its header says it was written for (buoyant's `; machine NAME`), if any.
+    pub machine: Option<String>,
 }
 
 /// Remove `( ... )` and `; ...` comments and all whitespace from one line.
@@ -220,6 +222,7 @@ pub fn frame_program(
     }
     t.push("M5S0".into());
     Ok(Program {
+        machine: None,
         lines: t
             .into_iter()
             .map(|text| ProgramLine { number: 0, text })
@@ -448,7 +451,8 @@ pub enum Protocol {
 pub struct SendOptions {
     /// Run the whole file in check mode (`$C`) first; cut only if it has no errors.
     pub check: bool,
-    /// Cut even if `$32` / `$30` do not match the machine profile.
+    /// Cut even if `$32` / `$30` do not match the machine profile, or the file's header names
+    /// another machine.
     pub force: bool,
     /// Resume from this file line (1-based), restoring the modal state first.
     pub from_line: Option<usize>,
@@ -581,6 +585,8 @@ struct Run<'p> {
     rejected: Vec<bool>,
     last_ack_at: Instant,
     last_status: Option<(Instant, Status)>,
+    /// Since when the reports say Idle (or Check) at one unchanged position, and that position.
+    still_since: Option<(Instant, [f64; 3])>,
     last_poll: Instant,
     started: Instant,
     stream_s: f64,
@@ -605,6 +611,19 @@ pub fn send(
             "the G-code file has no lines to send".into(),
         ));
     }
+    // Before anything reaches the board: feeds, power and bed limits are the header machine's.
+    if let Some(written) = &program.machine
+        && *written != machine.name
+        && !opts.force
+    {
+        return Err(Error::Invalid(format!(
+            "the G-code was written for machine {written} (its header says '; machine \
+             {written}'), not {}: its feeds, power and bed limits are {written}'s. Write it \
+             again for this machine (buoyant gcode JOB --machine {} or make --machine {}), or \
+             send with --machine {written}; --force sends it anyway",
+            machine.name, machine.name, machine.name
+        )));
+    }
     let mut link = Link::new(port);
     let info = link.connect(machine, opts)?;
     let warnings = info.check_settings(machine, opts.force)?;
@@ -614,6 +633,12 @@ pub fn send(
         warnings,
         ..Default::default()
     };
+    if let Some(written) = program.machine.as_ref().filter(|w| **w != machine.name) {
+        report.warnings.push(format!(
+            "--force: sending G-code written for machine {written} to {}",
+            machine.name
+        ));
+    }
     report.budget = program_budget(&program, machine, &info, opts);
     let restore = link.request_buffer_counts(&info, opts, &mut report.warnings);
     let result = check_and_cut(&mut link, &program, &info, opts, &mut report);

@@ -20,7 +20,14 @@ impl Program {
                 })
             })
             .collect();
-        Program { lines }
+        // buoyant's header names the machine in its first comment lines.
+        let machine = text
+            .lines()
+            .take(40)
+            .find_map(|l| l.trim().strip_prefix("; machine "))
+            .map(|m| m.trim().to_string())
+            .filter(|m| !m.is_empty());
+        Program { lines, machine }
     }
 
     /// Read and parse a G-code file.
@@ -99,7 +106,10 @@ impl Program {
             }
             lines.push(l);
         }
-        Ok(Program { lines })
+        Ok(Program {
+            lines,
+            machine: self.machine.clone(),
+        })
     }
 }
 

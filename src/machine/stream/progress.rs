@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use crate::machine::stream::modal::dwell_s;
-use crate::machine::stream::{Link, MachineState, Run, SendReport, Stop};
+use crate::machine::stream::{Link, MachineState, Run, SendReport, Status, Stop};
 
 /// The progress bar of a pass of `lines` lines (`check` or cut), hidden unless `show`.
 pub(super) fn new_bar(lines: u64, check: bool, show: bool) -> indicatif::ProgressBar {
@@ -37,8 +37,8 @@ impl Run<'_> {
         Ok(())
     }
 
-    /// Give up on a silent GRBL: no status report for the answer timeout, or idle with lines
-    /// that were never answered.
+    /// Give up on a silent GRBL: no status report for the answer timeout, or lines unanswered
+    /// for it while GRBL is idle with an empty planner or idle at one position for it (a stall).
     pub(super) fn check_timeouts(&self) -> std::result::Result<(), Stop> {
         let now = Instant::now();
         let t = self.opts.ack_timeout;
@@ -64,7 +64,9 @@ impl Run<'_> {
         if now.duration_since(self.last_ack_at) <= t + Duration::from_secs_f64(dwell) {
             return Ok(());
         }
-        // Only give up when GRBL is idle with nothing queued: then no answer is coming.
+        // Give up when GRBL is idle with nothing queued (no answer is coming), or idle at one
+        // position for the whole timeout whatever its planner count says: a board was seen
+        // reporting Idle with a block left in its planner while nothing moved for minutes.
         let idle = match &self.last_status {
             Some((at, s)) => {
                 *at > self.last_ack_at
@@ -73,7 +75,10 @@ impl Run<'_> {
             }
             None => false,
         };
-        if idle {
+        let still = self
+            .still_since
+            .is_some_and(|(since, _)| now.duration_since(since) > t);
+        if idle || still {
             let l = &self.lines[front];
             return Err(Stop::Silent(format!(
                 "GRBL is idle but {} line(s) sent were never answered within {:.1} s (an 'ok' was \
@@ -85,6 +90,19 @@ impl Run<'_> {
             )));
         }
         Ok(())
+    }
+
+    /// Follow how long the reports have said Idle (or Check) at one position, given report `s`
+    /// received at `now`.
+    pub(super) fn note_stillness(&mut self, s: &Status, now: Instant) {
+        let idle = matches!(s.state, MachineState::Idle | MachineState::Check);
+        let Some(pos) = s.mpos_mm.or(s.wpos_mm).filter(|_| idle) else {
+            self.still_since = None;
+            return;
+        };
+        if self.still_since.is_none_or(|(_, p)| p != pos) {
+            self.still_since = Some((now, pos));
+        }
     }
 
     /// Copy this finished pass's counts, times and errors into `report`.

@@ -29,6 +29,7 @@ impl Link<'_> {
             return Ok(None);
         }
         let off = Program {
+            machine: None,
             lines: vec![ProgramLine {
                 number: 0,
                 text: "M5S0".into(),

@@ -20,6 +20,7 @@ use buoyant::machine::stream::{self, OnError, Program, Protocol, SendOptions};
 use buoyant::machine::{Machine, MachineCatalog};
 use buoyant::make::{MAKE_STAGES, Progress};
 use buoyant::profiles::Catalog;
+use buoyant::util::fsutil::check_out_folder;
 
 use buoyant::mesh::pose::Waterline;
 use buoyant::util::timings::Timings;
@@ -105,13 +106,28 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             power,
         } => frame(&input, &link, sheet, power),
         Command::Ports => list_ports(),
-        Command::Print(a) => print(a),
-        Command::Explore(a) => explore(a),
-        Command::Design(a) => design(a, &Progress::new(false, 0)),
+        Command::Print(a) => {
+            check_out_folder(&a.out)?;
+            print(a)
+        }
+        Command::Explore(a) => {
+            check_out_folder(&a.out)?;
+            explore(a)
+        }
+        Command::Design(a) => {
+            check_out_folder(&a.out)?;
+            design(a, &Progress::new(false, 0))
+        }
         Command::Verify(a) => verify(a),
-        Command::Make(a) => make(a),
+        Command::Make(a) => {
+            check_out_folder(&a.design.out)?;
+            make(a)
+        }
         Command::Layout(a) => layout(a),
-        Command::Ui(a) => ui(a),
+        Command::Ui(a) => {
+            check_out_folder(&a.out)?;
+            ui(a)
+        }
     }
 }
 
@@ -437,17 +453,8 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
         &progress,
     )?;
     let d = buoyant::verify::read_design(&dir)?;
-    let s = buoyant::make::write_job_with(&dir, &d, &opts, &progress)?;
-    progress.suspend(|| {
-        print!("{}", s.render());
-        println!(
-            "  {:<28} {} files in {}",
-            "wrote",
-            s.files.len() + 2,
-            dir.display()
-        );
-    });
-    if check {
+    let mut s = buoyant::make::write_job_with(&dir, &d, &opts, &progress)?;
+    let verified = if check {
         progress.stage(MAKE_STAGES[5]);
         let v = buoyant::verify::verify_dir(
             &dir,
@@ -456,10 +463,22 @@ fn make(a: MakeArgs) -> anyhow::Result<ExitCode> {
                 ..Default::default()
             },
         )?;
-        progress.finish();
+        buoyant::make::record_files(&dir, &mut s, &["verify.json", "gz.png"])?;
+        Some(v)
+    } else {
+        None
+    };
+    progress.finish();
+    print!("{}", s.render());
+    println!(
+        "  {:<28} {} files in {}",
+        "wrote",
+        s.files.len(),
+        dir.display()
+    );
+    if let Some(v) = verified {
         eprintln!("{}", v.verdict());
     }
-    progress.finish();
     Ok(ExitCode::SUCCESS)
 }
 
@@ -472,7 +491,11 @@ fn layout(a: LayoutDirArgs) -> anyhow::Result<ExitCode> {
     println!(
         "  {:<28} {} files in {}",
         "wrote",
-        s.files.len() + 1,
+        // design.json was there before.
+        s.files
+            .iter()
+            .filter(|f| !f.ends_with("design.json"))
+            .count(),
         a.dir.display()
     );
     Ok(ExitCode::SUCCESS)

@@ -252,11 +252,38 @@ pub fn write_job_with(
         cut_length_mm: cut,
         estimated_time_s: time,
         nesting_s: report.elapsed_s,
-        files: files.iter().map(|f| f.display().to_string()).collect(),
+        files: Vec::new(),
     };
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| Error::Invalid(e.to_string()))?;
-    write_atomic(&dir.join("summary.json"), text.as_bytes())?;
+    // The design the job was laid out from, and the summary itself, are files of the folder too.
+    let design_json = dir.join("design.json");
+    if design_json.is_file() {
+        files.insert(0, design_json);
+    }
+    files.push(dir.join("summary.json"));
+    let summary = JobSummary {
+        files: files.iter().map(|f| f.display().to_string()).collect(),
+        ..summary
+    };
+    write_summary(dir, &summary)?;
     Ok(summary)
+}
+
+/// Write `summary` as `DIR/summary.json`.
+fn write_summary(dir: &Path, summary: &JobSummary) -> Result<()> {
+    let text = serde_json::to_string_pretty(summary).map_err(|e| Error::Invalid(e.to_string()))?;
+    write_atomic(&dir.join("summary.json"), text.as_bytes())
+}
+
+/// Add `names` (files written into `dir` after the job, e.g. by verify) to the `files` of
+/// `summary`, and write it again.
+pub fn record_files(dir: &Path, summary: &mut JobSummary, names: &[&str]) -> Result<()> {
+    for n in names {
+        let f = dir.join(n).display().to_string();
+        if !summary.files.contains(&f) {
+            summary.files.push(f);
+        }
+    }
+    write_summary(dir, summary)
 }
 
 impl JobSummary {

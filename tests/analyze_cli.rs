@@ -482,3 +482,33 @@ fn json_counts_triangles_after_dropping_degenerate_ones() {
     assert_eq!(v["degenerate_dropped"], 1);
     assert_eq!(v["welded_vertices"], 0);
 }
+
+#[test]
+fn a_pose_out_of_equilibrium_says_which_condition_fails() {
+    // A 10 x 4 x 2 mm box at half the density of water floats at 1 mm: yes there, and at 1.5 mm
+    // it is stable (GM > 0) but too heavy for that waterline, which the answer must say.
+    let d = data("box_barge_10x4x2.stl");
+    let text = |w: &str| {
+        let o = run(&[
+            "analyze",
+            d.to_str().unwrap(),
+            "--waterline",
+            w,
+            "--density",
+            "0.5",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let t = String::from_utf8_lossy(&o.stdout).to_string();
+        t.lines()
+            .find(|l| l.contains("stable equilibrium at this pose"))
+            .unwrap_or_else(|| panic!("no equilibrium row in\n{t}"))
+            .to_string()
+    };
+    assert!(text("1").trim_end().ends_with("yes"), "{}", text("1"));
+    let no = text("1.5");
+    assert!(
+        no.contains("no: its mass differs from the displaced mass by -33.333 %")
+            && !no.contains("GM_min"),
+        "{no}"
+    );
+}

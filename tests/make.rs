@@ -48,6 +48,28 @@ fn make_writes_every_sheet_file_and_the_gcode_streams_clean() {
         assert!(stem.with_extension("dxf").exists() && stem.with_extension("png").exists());
     }
     assert!(out.join("crate-layers.png").exists() && out.join("job.json").exists());
+    // summary.json lists every file of the folder, itself, the design and verify's included.
+    let mut listed: Vec<String> = summary["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            let p = std::path::PathBuf::from(f.as_str().unwrap());
+            p.file_name().unwrap().to_string_lossy().to_string()
+        })
+        .collect();
+    let mut there: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    listed.sort();
+    there.sort();
+    assert_eq!(listed, there);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains(&format!("{} files in", there.len())),
+        "{stdout}"
+    );
     // The README's second step: stream a sheet to the simulated laser.
     // Every sheet's G-code is named like its SVG, DXF and PNG, even when there is one sheet.
     for i in 1..=sheets {

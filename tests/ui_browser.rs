@@ -313,9 +313,18 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
         "document.getElementById('up').value = '1,0,0'; document.getElementById('up-btn').click();",
     );
 
-    // The slider: the panel follows within a second.
+    // The slider: every panel whose answer is out of date says so at once, and the panel
+    // follows within a second.
     let before = b.js("return document.getElementById('panel').textContent");
-    b.js("const w = document.getElementById('waterline'); w.value = 55; w.dispatchEvent(new Event('input'));");
+    let marked = b.js(
+        "const w = document.getElementById('waterline'); w.value = 55; w.dispatchEvent(new Event('input')); \
+         return ['panel', 'feasibility', 'command'].map((id) => document.getElementById(id).classList.contains('computing'))",
+    );
+    assert_eq!(
+        marked,
+        json!([true, true, true]),
+        "panels not marked out of date"
+    );
     let t = Instant::now();
     b.wait_for(
         &format!(
@@ -330,6 +339,16 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
         t.elapsed().as_secs_f64() * 1e3
     );
     b.screenshot(&shots, "2-waterline.png");
+    b.wait_for(
+        "return !document.getElementById('feasibility').classList.contains('computing')",
+        Duration::from_secs(120),
+        "the feasibility after moving the waterline",
+    );
+    // No request for a favicon (a 404 in the server's log and the browser's console).
+    assert_eq!(
+        b.js("return document.querySelector('link[rel=icon]').getAttribute('href')"),
+        json!("data:,")
+    );
 
     // Preview latency: 10 waterline changes and 10 pose changes.
     let mut wl = Vec::new();
@@ -354,6 +373,36 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
         median(pose)
     );
 
+    // The same under a second CPU-bound process (a shell spinning), as on a machine doing other
+    // work: figures printed for the README, not asserted (speed is a benchmark's business).
+    {
+        let _hog = KillOnDrop(
+            Command::new("sh")
+                .args(["-c", "while :; do :; done"])
+                .spawn()
+                .expect("start a CPU-bound process"),
+        );
+        let (mut wl, mut pose) = (Vec::new(), Vec::new());
+        for i in 0..5 {
+            let pct = 33.0 + 3.0 * i as f64;
+            wl.push(change_and_wait(
+                &b,
+                &format!("const w = document.getElementById('waterline'); w.value = {pct}; w.dispatchEvent(new Event('input'));"),
+            ));
+            let tilt = 0.07 * (i + 1) as f64;
+            pose.push(change_and_wait(
+                &b,
+                &format!("document.getElementById('up').value = '1,{tilt},0'; document.getElementById('up-btn').click();"),
+            ));
+        }
+        let worst = wl.iter().chain(&pose).copied().fold(0.0, f64::max);
+        println!(
+            "preview latency under a second CPU-bound process: waterline changes {:.0} ms, pose changes {:.0} ms (median of 5 each), worst {worst:.0} ms",
+            median(wl),
+            median(pose)
+        );
+    }
+
     // Design: the layer stack, the verdict and the GZ curve, on its side at 40 %.
     change_and_wait(
         &b,
@@ -371,6 +420,16 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
         "the feasibility bar",
     );
     assert_eq!(bar, 19, "cells of the sweep");
+    // Between two cells (42.5 %) one is marked as the slider's.
+    let here = b.js(
+        "const w = document.getElementById('waterline'); w.value = 42.5; w.dispatchEvent(new Event('input')); \
+         return [...document.querySelectorAll('#bar .cell.here')].map((c) => +c.dataset.pct)",
+    );
+    assert_eq!(here.as_array().map(Vec::len), Some(1), "{here}");
+    change_and_wait(
+        &b,
+        "const w = document.getElementById('waterline'); w.value = 40; w.dispatchEvent(new Event('input'));",
+    );
     b.screenshot(&shots, "3-previews.png");
     b.js("document.getElementById('design-btn').click()");
     let layers = b.wait_for(
@@ -381,6 +440,24 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
     assert!(layers.as_u64().unwrap() > 20, "{layers}");
     let cmd = b.js("return document.getElementById('command').textContent");
     assert!(cmd.as_str().unwrap().contains("--up 1,0,0"), "{cmd}");
+    // The mesh is asked at its own volume: no --scale 0.99999... on the command line.
+    assert!(!cmd.as_str().unwrap().contains("--scale 0.9999"), "{cmd}");
+    let summary = b.js("return document.getElementById('design-summary').textContent");
+    assert!(summary.as_str().unwrap().contains("layers ("), "{summary}");
+    // Each layer in its own box at one scale: the largest 110 px across, smaller ones smaller.
+    let widths = b.js(
+        "return [...document.querySelectorAll('#layers figure.layer svg')].map((s) => Math.max(+s.getAttribute('width'), +s.getAttribute('height')))",
+    );
+    let widths: Vec<f64> = widths
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_f64().unwrap())
+        .collect();
+    let (lo, hi) = widths
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &w| (a.min(w), b.max(w)));
+    assert!((hi - 110.0).abs() <= 1.0 && lo < 0.8 * hi, "{widths:?}");
     b.js("document.getElementById('verdict').scrollIntoView()");
     b.screenshot(&shots, "4-design.png");
 
@@ -397,6 +474,9 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
             .contains(&format!("{sheets} sheet(s)")),
         "{summary}"
     );
+    // Every sheet preview opens at full size.
+    let links = b.js("return document.querySelectorAll('#sheets a[target=_blank] img').length");
+    assert_eq!(links, sheets, "sheet previews without a full-size link");
     // Spot on its side widens upward below its middle: the page says which layers are face down.
     assert!(
         summary.as_str().unwrap().contains("cut face down"),

@@ -12,9 +12,12 @@
 //! The check errs on the safe side: nominal feeds ignore acceleration, so real moves take longer
 //! than the model says and a window it accepts is accepted a fortiori. A `G1`/`G2`/`G3` before any
 //! `F` is timed at the travel rate (GRBL rejects it anyway), which can only flag more windows.
-//! Lines are counted as given: pass the lines as they go on the wire (comments stripped or not).
+//! Bytes are counted as the streamer sends each line ([`strip_line`]: comments and whitespace
+//! removed, a line left empty not sent), so the G-code header and `send` count the same windows
+//! of the same file (at the same baud and travel rate).
 
 use crate::machine::motion::arc_sweep_rad;
+use crate::machine::wire::strip_line;
 
 /// Motion blocks GRBL's planner holds ahead of the running one (its buffer is 16 blocks).
 pub const PLANNER_WINDOW_MOVES: usize = 15;
@@ -36,7 +39,7 @@ pub struct BudgetReport {
 /// One line's share of the budget.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineCost {
-    /// Bytes on the wire, newline included.
+    /// Bytes on the wire, newline included (0 for a line the streamer does not send).
     pub bytes: usize,
     /// Execution time (s) at the programmed feed if the line moves, else `None`.
     pub motion_s: Option<f64>,
@@ -154,9 +157,12 @@ pub fn line_costs(lines: &[&str], travel_mm_min: f64) -> Vec<LineCost> {
     };
     lines
         .iter()
-        .map(|l| LineCost {
-            bytes: l.len() + 1,
-            motion_s: st.apply(l, travel_mm_min),
+        .map(|l| {
+            let sent = strip_line(l).len();
+            LineCost {
+                bytes: if sent == 0 { 0 } else { sent + 1 },
+                motion_s: st.apply(l, travel_mm_min),
+            }
         })
         .collect()
 }
@@ -362,9 +368,16 @@ mod tests {
         let mut lines = moves(15, 0.03, 1000.0);
         let base = run(&lines, 115_200);
         assert_eq!(base.overloaded, 0, "{base:?}");
-        // ... over it with long comments between the moves; the ones before the first move and
-        // after the last do not count.
-        let pad = format!("; {}", "x".repeat(70));
+        // Comments never go on the wire: they change nothing.
+        let comment = format!("; {}", "x".repeat(70));
+        let commented: Vec<String> = lines
+            .iter()
+            .flat_map(|l| [l.clone(), comment.clone()])
+            .collect();
+        assert_eq!(run(&commented, 115_200).overloaded, 0);
+        // ... over it with long non-motion lines between the moves; the ones before the first
+        // move and after the last do not count.
+        let pad = "M3S1000".repeat(10);
         let mut padded = vec![pad.clone(), pad.clone()];
         for l in lines.drain(..) {
             padded.push(l);

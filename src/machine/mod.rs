@@ -16,6 +16,7 @@ pub mod grbl_sim;
 pub mod motion;
 pub mod port;
 pub mod stream;
+pub mod wire;
 
 use std::path::Path;
 

@@ -3,9 +3,11 @@
 //! In: a [`Job`] (sheets of parts, paths in the sheet frame, mm). Out: per sheet an SVG at
 //! physical size ([`svg`]), a DXF R2000 in millimetres ([`dxf`]) and a PNG preview ([`png`]), plus
 //! the overview PNG of the layers. The writers share only [`style`] (colours, cutting order, file
-//! names); [`write_sheet_outputs`] is the one place that writes all three for every sheet.
+//! names); [`plot`] holds the drawing helpers of the PNG charts of explore and verify;
+//! [`write_sheet_outputs`] is the one place that writes all three for every sheet.
 
 pub mod dxf;
+pub mod plot;
 pub mod png;
 pub mod style;
 pub mod svg;

@@ -260,6 +260,31 @@ impl AnalyzeReport {
         self.stable_equilibrium = Some(excess.abs() < 0.1 && off < 1e-3 * height_mm && gm > 0.0);
     }
 
+    /// Which of the equilibrium conditions fail (mass within 0.1 % of the displaced mass, C_G
+    /// on the vertical through C_B, GM > 0), each with its numbers; `gm` is GM_min (mm).
+    fn equilibrium_failures(&self, gm: f64) -> Vec<String> {
+        let mut why = Vec::new();
+        if let Some(x) = self.mass_excess_pct
+            && x.abs() >= 0.1
+        {
+            why.push(format!(
+                "its mass differs from the displaced mass by {x:+.3} % (it floats at this \
+                 waterline only within 0.1 %: see \"floats (this orientation) at\")"
+            ));
+        }
+        if let Some(off) = self.cg_offset_mm
+            && off >= 1e-3 * self.posed_height_mm
+        {
+            why.push(format!(
+                "C_G is {off:.3} mm off the vertical through C_B (it would heel until they line up)"
+            ));
+        }
+        if gm <= 0.0 {
+            why.push(format!("GM_min is {gm:.4} mm, not positive"));
+        }
+        why
+    }
+
     /// The report as a readable table.
     pub fn render(&self) -> String {
         let mut s = String::new();
@@ -391,10 +416,12 @@ impl AnalyzeReport {
             None => row("floats (this orientation) at", "never: it sinks".into()),
         }
         if let Some(ok) = self.stable_equilibrium {
-            row(
-                "stable equilibrium at this pose",
-                if ok { "yes".into() } else { "no".into() },
-            );
+            let text = if ok {
+                "yes".to_string()
+            } else {
+                format!("no: {}", self.equilibrium_failures(gm).join("; "))
+            };
+            row("stable equilibrium at this pose", text);
         }
     }
 }

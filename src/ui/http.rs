@@ -4,13 +4,11 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
 
-use serde_json::Value;
-
 use crate::ui::State;
 use crate::ui::jobs::panic_text;
 use crate::ui::latest::{CLIENT_HEADER, client_id};
 use crate::ui::request::ApiError;
-use crate::ui::server::{Head, Method};
+use crate::ui::server::{Answer, Head, Method, Service};
 use crate::ui::{api, work};
 
 /// Largest JSON body (bytes): the page's requests are a few hundred bytes.
@@ -44,39 +42,6 @@ const PAGE: &[(&str, &str, &str)] = &[
         include_str!("page/style.css"),
     ),
 ];
-
-/// An answer: status, content type and bytes.
-pub(super) struct Answer {
-    /// HTTP status.
-    pub(super) status: u16,
-    /// The `Content-Type`.
-    pub(super) content_type: &'static str,
-    /// The bytes.
-    pub(super) body: Vec<u8>,
-}
-
-impl Answer {
-    /// A JSON answer.
-    pub(super) fn json(status: u16, v: &Value) -> Answer {
-        Answer {
-            status,
-            content_type: "application/json",
-            body: v.to_string().into_bytes(),
-        }
-    }
-    /// `{"error": message}` with the error's status.
-    pub(super) fn error(e: &ApiError) -> Answer {
-        Answer::json(e.status, &serde_json::json!({ "error": e.message }))
-    }
-    /// Bytes of `content_type`.
-    pub(super) fn bytes(content_type: &'static str, body: Vec<u8>) -> Answer {
-        Answer {
-            status: 200,
-            content_type,
-            body,
-        }
-    }
-}
 
 /// Refuse requests another web page could make the user's browser send. A `Host` other than the
 /// server's own name is DNS rebinding (a foreign site's name pointed at 127.0.0.1, reading the
@@ -118,10 +83,22 @@ fn check_origin(req: &Head, port: u16, listen: std::net::IpAddr) -> Result<(), A
     Ok(())
 }
 
+/// The page and its API as the server's [`Service`].
+pub(super) struct App(pub(super) Arc<State>);
+
+impl Service for App {
+    fn admit(&self, head: &Head, length: u64) -> Result<String, ApiError> {
+        admit(&self.0, head, length)
+    }
+    fn answer(&self, head: &Head, client: &str, body: &[u8]) -> Answer {
+        answer(&self.0, head, client, body)
+    }
+}
+
 /// Check a request before its body is read: its `Host` and `Origin`, its client id, and that
 /// the `length` (bytes) its head announces is within the endpoint's limit (413 otherwise, from
 /// the length alone). The client id on success.
-pub(super) fn admit(state: &Arc<State>, head: &Head, length: u64) -> Result<String, ApiError> {
+fn admit(state: &Arc<State>, head: &Head, length: u64) -> Result<String, ApiError> {
     check_origin(head, state.port, state.opts.listen)?;
     let client = client_id(head.header(CLIENT_HEADER))?;
     let limit = if path_of(head) == "/api/upload" {
@@ -153,7 +130,7 @@ fn path_of(head: &Head) -> &str {
 }
 
 /// The answer to an admitted request with its `body`; a panic in a handler becomes a 500.
-pub(super) fn answer(state: &Arc<State>, head: &Head, client: &str, body: &[u8]) -> Answer {
+fn answer(state: &Arc<State>, head: &Head, client: &str, body: &[u8]) -> Answer {
     // HEAD is answered as GET; the server leaves the body out.
     let method = match head.method {
         Method::Head => Method::Get,

@@ -167,8 +167,12 @@ pub fn serve(opts: UiOptions) -> Result<()> {
     use std::io::Write;
     let _ = std::io::stdout().flush();
     let state = Arc::new(State::new(opts, bound.port(), mesh));
-    server::run(&listener, &state)
-        .map_err(|e| Error::Invalid(format!("the server on {addr} stopped: {e}")))?;
+    server::run(
+        &listener,
+        &Arc::new(http::App(state.clone())),
+        &state.opts.stop,
+    )
+    .map_err(|e| Error::Invalid(format!("the server on {addr} stopped: {e}")))?;
     state.jobs.cancel_all();
     let t = Instant::now();
     while state.jobs.any_running() && t.elapsed() < Duration::from_secs(10) {

@@ -1,15 +1,14 @@
 //! The ui's HTTP/1.1 connections: request heads capped at [`MAX_HEAD_BYTES`] (431 above), bodies
 //! refused from their `Content-Length` alone (413 before a byte is read), keep-alive, one thread
-//! per connection, a lingering close so a refused client still reads its answer.
+//! per connection, a lingering close so a refused client still reads its answer. What a request
+//! means is the [`Service`]'s business.
 
 use std::io::{self, Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::ui::State;
-use crate::ui::http::{self, Answer};
 use crate::ui::request::ApiError;
 
 /// Largest request line plus headers (bytes); more is a 431.
@@ -28,6 +27,48 @@ const READ_TIMEOUT: Duration = Duration::from_secs(30);
 /// before closing: closing with unread bytes resets the connection and can destroy the answer.
 const LINGER: Duration = Duration::from_secs(2);
 const LINGER_BYTES: u64 = 64 << 20;
+
+/// An answer: status, content type and bytes.
+pub(super) struct Answer {
+    /// HTTP status.
+    pub(super) status: u16,
+    /// The `Content-Type`.
+    pub(super) content_type: &'static str,
+    /// The bytes.
+    pub(super) body: Vec<u8>,
+}
+
+impl Answer {
+    /// A JSON answer.
+    pub(super) fn json(status: u16, v: &serde_json::Value) -> Answer {
+        Answer {
+            status,
+            content_type: "application/json",
+            body: v.to_string().into_bytes(),
+        }
+    }
+    /// `{"error": message}` with the error's status.
+    pub(super) fn error(e: &ApiError) -> Answer {
+        Answer::json(e.status, &serde_json::json!({ "error": e.message }))
+    }
+    /// Bytes of `content_type`.
+    pub(super) fn bytes(content_type: &'static str, body: Vec<u8>) -> Answer {
+        Answer {
+            status: 200,
+            content_type,
+            body,
+        }
+    }
+}
+
+/// What the server asks of the application, request by request.
+pub(super) trait Service: Send + Sync + 'static {
+    /// Check a request from its head, before its body is read (`length`: the bytes the head
+    /// announces): the client's id, or the refusal to answer.
+    fn admit(&self, head: &Head, length: u64) -> Result<String, ApiError>;
+    /// The answer to an admitted request from `client` with its `body`.
+    fn answer(&self, head: &Head, client: &str, body: &[u8]) -> Answer;
+}
 
 /// A request method.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -74,15 +115,18 @@ impl Head {
     }
 }
 
-/// Accept connections on `listener` until the state's stop flag is set; each is served in its
-/// own thread.
-pub(super) fn run(listener: &TcpListener, state: &Arc<State>) -> io::Result<()> {
+/// Accept connections on `listener` until `stop` is set; each is served in its own thread.
+pub(super) fn run<S: Service>(
+    listener: &TcpListener,
+    service: &Arc<S>,
+    stop: &AtomicBool,
+) -> io::Result<()> {
     listener.set_nonblocking(true)?;
     let open = Arc::new(AtomicUsize::new(0));
-    while !state.opts.stop.load(Ordering::SeqCst) {
+    while !stop.load(Ordering::SeqCst) {
         match listener.accept() {
             Ok((stream, _)) => {
-                let (state, open) = (state.clone(), open.clone());
+                let (service, open) = (service.clone(), open.clone());
                 if open.fetch_add(1, Ordering::SeqCst) >= MAX_CONNECTIONS {
                     open.fetch_sub(1, Ordering::SeqCst);
                     std::thread::spawn(move || {
@@ -95,7 +139,7 @@ pub(super) fn run(listener: &TcpListener, state: &Arc<State>) -> io::Result<()> 
                     continue;
                 }
                 std::thread::spawn(move || {
-                    serve(stream, &state);
+                    serve(stream, &*service);
                     open.fetch_sub(1, Ordering::SeqCst);
                 });
             }
@@ -114,7 +158,7 @@ pub(super) fn run(listener: &TcpListener, state: &Arc<State>) -> io::Result<()> 
 }
 
 /// Serve the requests of one connection until it closes, asks to, or a request is refused.
-fn serve(stream: TcpStream, state: &Arc<State>) {
+fn serve<S: Service>(stream: TcpStream, service: &S) {
     let mut stream = stream;
     if stream.set_nonblocking(false).is_err()
         || stream.set_read_timeout(Some(READ_TIMEOUT)).is_err()
@@ -149,7 +193,7 @@ fn serve(stream: TcpStream, state: &Arc<State>) {
             Ok(n) => n,
             Err(e) => return refuse(stream, &Answer::error(&e)),
         };
-        let client = match http::admit(state, &head, length) {
+        let client = match service.admit(&head, length) {
             Ok(c) => c,
             Err(e) => return refuse(stream, &Answer::error(&e)),
         };
@@ -164,7 +208,7 @@ fn serve(stream: TcpStream, state: &Arc<State>) {
         let Ok(body) = read_body(&mut stream, &mut buf, length as usize) else {
             return;
         };
-        let answer = http::answer(state, &head, &client, &body);
+        let answer = service.answer(&head, &client, &body);
         if write_answer(
             &mut stream,
             &answer,

@@ -34,9 +34,62 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Check, before any work, that `dir` can be the output folder: a folder, or a path not there
+/// yet whose nearest existing ancestor is a folder (it is created when the results are written).
+pub fn check_out_folder(dir: &Path) -> Result<()> {
+    let mut at = dir;
+    loop {
+        match std::fs::metadata(at) {
+            Ok(m) if m.is_dir() => return Ok(()),
+            Ok(_) if at == dir => {
+                return Err(Error::Invalid(format!(
+                    "--out {}: is a file, not a folder; name a folder (it is created if missing) \
+                     or move the file away",
+                    dir.display()
+                )));
+            }
+            Ok(_) => {
+                return Err(Error::Invalid(format!(
+                    "--out {}: {} is a file, so the folder cannot be created there; name \
+                     another folder",
+                    dir.display(),
+                    at.display()
+                )));
+            }
+            // Not there yet (or under a file: the ancestor check below names it).
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+                ) =>
+            {
+                match at.parent() {
+                    Some(p) if !p.as_os_str().is_empty() => at = p,
+                    _ => return Ok(()),
+                }
+            }
+            Err(e) => return Err(Error::io(at, e)),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn out_folders_are_checked_before_work() {
+        let d = tempfile::tempdir().unwrap();
+        assert!(check_out_folder(d.path()).is_ok());
+        assert!(check_out_folder(&d.path().join("new/deeper")).is_ok());
+        assert!(check_out_folder(Path::new("relative-new-folder")).is_ok());
+        let f = d.path().join("a-file");
+        std::fs::write(&f, b"x").unwrap();
+        let e = check_out_folder(&f).unwrap_err().to_string();
+        assert!(e.contains("is a file, not a folder"), "{e}");
+        let e = check_out_folder(&f.join("sub")).unwrap_err().to_string();
+        assert!(e.contains("cannot be created"), "{e}");
+    }
 
     #[test]
     fn replaces_and_leaves_no_temp() {

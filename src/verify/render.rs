@@ -1,6 +1,8 @@
 //! The text report of `verify` and its `gz.png` plot of the righting-arm curves.
 
-use tiny_skia::{Color, Paint, PathBuilder, Pixmap, Stroke, Transform};
+use tiny_skia::{Color, Pixmap};
+
+use crate::output::plot::{line, nice_step, text, trim, width};
 
 use crate::physics::stability::gz::GzCurve;
 use crate::verify::VerifyReport;
@@ -123,31 +125,78 @@ impl VerifyReport {
         }
     }
 
-    /// The PNG of [`crate::verify::gz_png`].
+    /// The PNG of [`crate::verify::gz_png`]: both GZ curves over heel 0-180 deg with a title,
+    /// ticked and labelled axes, the equilibria marked, and a legend.
     pub(super) fn plot_png(&self) -> Result<Vec<u8>> {
-        let (w, h) = (900u32, 500u32);
+        let (w, h) = (900u32, 520u32);
         let mut pm =
             Pixmap::new(w, h).ok_or_else(|| Error::Invalid("cannot allocate the plot".into()))?;
         pm.fill(Color::WHITE);
         let curves = [&self.gz_least_stable, &self.gz_other];
-        let gmax = curves
+        let peak = curves
             .iter()
             .flat_map(|c| c.points.iter().map(|p| p.gz_mm.abs()))
             .fold(1e-9, f64::max);
+        // Symmetric about GZ = 0, to a round tick.
+        let step = nice_step(peak / 3.0);
+        let gmax = (peak / step).ceil().max(1.0) * step;
         let plot = Plot {
-            x0: 60.0,
+            x0: 80.0,
             x1: w as f32 - 20.0,
-            y0: 20.0,
-            y1: h as f32 - 40.0,
+            y0: 70.0,
+            y1: h as f32 - 60.0,
             gmax,
         };
-        plot.axes(&mut pm);
-        for (c, color) in curves.iter().zip([
+        plot.axes(&mut pm, step);
+        let colours = [
             Color::from_rgba8(220, 30, 30, 255),
             Color::from_rgba8(30, 60, 220, 255),
-        ]) {
+        ];
+        for (c, color) in curves.iter().zip(colours) {
             plot.curve(&mut pm, c, color);
         }
+        let ink = Color::BLACK;
+        text(
+            &mut pm,
+            &format!(
+                "Righting arm GZ over heel (GM {:.1} mm; vanishing stability {})",
+                self.gm_mm,
+                self.vanishing_stability_deg
+                    .map_or("none below 180 deg".into(), |v| format!("at {v:.1} deg"))
+            ),
+            (plot.x0, 24.0),
+            13.0,
+            ink,
+            false,
+        );
+        let axis = |c: &GzCurve| format!("({:.2}, {:.2})", c.axis[0], c.axis[1]);
+        let legend = [
+            (
+                format!("least-stable axis {}", axis(&self.gz_least_stable)),
+                colours[0],
+            ),
+            (format!("other axis {}", axis(&self.gz_other)), colours[1]),
+        ];
+        let mut lx = plot.x0;
+        for (name, c) in &legend {
+            line(&mut pm, &[(lx, 46.0), (lx + 24.0, 46.0)], *c, 2.5);
+            text(&mut pm, name, (lx + 30.0, 50.5), 10.0, ink, false);
+            lx += 50.0 + width(name, 10.0);
+        }
+        for (name, stable) in [("stable equilibrium", true), ("unstable", false)] {
+            cross(&mut pm, (lx + 5.0, 46.0), stable);
+            text(&mut pm, name, (lx + 14.0, 50.5), 10.0, ink, false);
+            lx += 34.0 + width(name, 10.0);
+        }
+        text(
+            &mut pm,
+            "heel, deg",
+            ((plot.x0 + plot.x1) / 2.0, h as f32 - 14.0),
+            11.0,
+            ink,
+            true,
+        );
+        text(&mut pm, "GZ, mm", (8.0, plot.y0 - 8.0), 11.0, ink, false);
         pm.encode_png()
             .map_err(|e| Error::Invalid(format!("cannot encode the plot: {e}")))
     }
@@ -173,25 +222,34 @@ impl Plot {
         (self.y0 + self.y1) / 2.0 - ((self.y1 - self.y0) / 2.0) * (gz / self.gmax) as f32
     }
 
-    /// Grey lines every 30 deg, the GZ = 0 line and the GZ axis.
-    fn axes(&self, pm: &mut Pixmap) {
+    /// Grey lines and tick values every 30 deg and every `step` mm of GZ, the GZ = 0 line and
+    /// the GZ axis.
+    fn axes(&self, pm: &mut Pixmap, step: f64) {
         let (x0, x1, y0, y1) = (self.x0, self.x1, self.y0, self.y1);
-        let grey = Color::from_rgba8(200, 200, 200, 255);
+        let grey = Color::from_rgba8(210, 210, 210, 255);
+        let ink = Color::BLACK;
         for deg in (0..=180).step_by(30) {
-            stroke(
+            let x = self.px(deg as f64);
+            line(pm, &[(x, y0), (x, y1)], grey, 1.0);
+            text(pm, &deg.to_string(), (x, y1 + 18.0), 10.0, ink, true);
+        }
+        let n = (self.gmax / step).round() as i64;
+        for k in -n..=n {
+            let g = k as f64 * step;
+            let y = self.py(g);
+            line(pm, &[(x0, y), (x1, y)], grey, 1.0);
+            let t = trim(g);
+            text(
                 pm,
-                &[(self.px(deg as f64), y0), (self.px(deg as f64), y1)],
-                grey,
-                1.0,
+                &t,
+                (x0 - 8.0 - width(&t, 10.0), y + 5.0),
+                10.0,
+                ink,
+                false,
             );
         }
-        stroke(
-            pm,
-            &[(x0, self.py(0.0)), (x1, self.py(0.0))],
-            Color::BLACK,
-            1.0,
-        );
-        stroke(pm, &[(x0, y0), (x0, y1)], Color::BLACK, 1.0);
+        line(pm, &[(x0, self.py(0.0)), (x1, self.py(0.0))], ink, 1.0);
+        line(pm, &[(x0, y0), (x0, y1)], ink, 1.0);
     }
 
     /// Curve `c` in `color`, a cross on each of its equilibria.
@@ -201,43 +259,20 @@ impl Plot {
             .iter()
             .map(|p| (self.px(p.heel_deg), self.py(p.gz_mm)))
             .collect();
-        stroke(pm, &pts, color, 2.0);
+        line(pm, &pts, color, 2.0);
         for e in &c.equilibria {
-            let (x, y) = (self.px(e.heel_deg), self.py(0.0));
-            let col = if e.stable {
-                Color::from_rgba8(0, 160, 0, 255)
-            } else {
-                Color::BLACK
-            };
-            stroke(pm, &[(x - 4.0, y - 4.0), (x + 4.0, y + 4.0)], col, 2.5);
-            stroke(pm, &[(x - 4.0, y + 4.0), (x + 4.0, y - 4.0)], col, 2.5);
+            cross(pm, (self.px(e.heel_deg), self.py(0.0)), e.stable);
         }
     }
 }
 
-/// A polyline through `pts` of `width` pixels, anti-aliased.
-fn stroke(pm: &mut Pixmap, pts: &[(f32, f32)], color: Color, width: f32) {
-    let mut pb = PathBuilder::new();
-    for (i, &(x, y)) in pts.iter().enumerate() {
-        if i == 0 {
-            pb.move_to(x, y)
-        } else {
-            pb.line_to(x, y)
-        }
-    }
-    if let Some(path) = pb.finish() {
-        let mut paint = Paint::default();
-        paint.set_color(color);
-        paint.anti_alias = true;
-        pm.stroke_path(
-            &path,
-            &paint,
-            &Stroke {
-                width,
-                ..Stroke::default()
-            },
-            Transform::identity(),
-            None,
-        );
-    }
+/// The mark of an equilibrium: a green cross when stable, black when not.
+fn cross(pm: &mut Pixmap, (x, y): (f32, f32), stable: bool) {
+    let col = if stable {
+        Color::from_rgba8(0, 160, 0, 255)
+    } else {
+        Color::BLACK
+    };
+    line(pm, &[(x - 4.0, y - 4.0), (x + 4.0, y + 4.0)], col, 2.5);
+    line(pm, &[(x - 4.0, y + 4.0), (x + 4.0, y - 4.0)], col, 2.5);
 }

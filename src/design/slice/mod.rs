@@ -180,7 +180,20 @@ pub fn slice(
             "the mesh is flat along the slice direction: nothing to slice".into(),
         ));
     }
-    let n_layers = ((extent / thickness_mm) * (1.0 - 1e-9)).ceil().max(1.0);
+    // Layer i is its section at its mid-plane s0 + (i + 1/2) t: a top layer whose mid-plane is
+    // over the top would be empty, so the stack ends below it.
+    // A mid-plane through the top face still cuts the full section (it counts).
+    let n_layers = ((extent / thickness_mm - 0.5) * (1.0 + 1e-12) + 1e-9)
+        .floor()
+        .max(-1.0)
+        + 1.0;
+    if n_layers < 1.0 {
+        return Err(Error::Invalid(format!(
+            "the posed model is {extent:.3} mm tall along the up direction, less than half a \
+             {thickness_mm} mm layer: there is nothing to cut. Give the size it should have \
+             (--height MM or --scale F) or the unit its file is in (--units mm|cm|m|in)"
+        )));
+    }
     if n_layers > MAX_LAYERS as f64 {
         return Err(Error::Invalid(format!(
             "a {extent:.1} mm tall model in {thickness_mm} mm layers needs {n_layers:.0} layers \
@@ -409,13 +422,25 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn exact_multiple_gains_no_empty_layer_and_thin_remainder_is_empty() {
+    fn no_layer_is_empty_and_a_model_under_half_a_layer_is_refused() {
         let (v, f) = box_mesh(2.0, 2.0, 3.0);
         assert_eq!(slice(&v, &f, [0.0, 0.0, 1.0], 1.0).unwrap().len(), 3);
+        // Mid-plane 3.5 is above the top at 3.2: no fourth, empty layer.
         let (v, f) = box_mesh(2.0, 2.0, 3.2);
         let s = slice(&v, &f, [0.0, 0.0, 1.0], 1.0).unwrap();
-        assert_eq!(s.len(), 4);
-        assert_eq!(s.area_mm2(3), 0.0, "mid-plane 3.5 is above the top at 3.2");
+        assert_eq!(s.len(), 3);
+        assert!((0..3).all(|i| s.area_mm2(i) == 4.0));
+        let (v, f) = box_mesh(2.0, 2.0, 3.6);
+        assert_eq!(slice(&v, &f, [0.0, 0.0, 1.0], 1.0).unwrap().len(), 4);
+        // Thinner than half a layer: nothing to cut, and the message says what to give.
+        let (v, f) = box_mesh(20.0, 20.0, 0.94);
+        let e = slice(&v, &f, [0.0, 0.0, 1.0], 3.175)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("0.940 mm tall") && e.contains("--height") && e.contains("--units"),
+            "{e}"
+        );
     }
 
     #[test]

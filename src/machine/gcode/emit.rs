@@ -9,6 +9,10 @@ use crate::machine::motion::{Move, arc_moves, arc_sweep_rad};
 /// Most rounds of merging and re-checking the budget of one sheet.
 const MAX_BUDGET_ROUNDS: usize = 60;
 
+/// Travels shorter than this (mm) are not emitted: below one motor step of a hobby laser (80-100
+/// steps/mm), a G0 there moves nothing and only toggles the beam between two cuts.
+pub(super) const MIN_TRAVEL_MM: f64 = 0.01;
+
 /// The emitted body of a program (between header and footer).
 #[derive(Debug, Default)]
 pub(super) struct Body {
@@ -32,7 +36,7 @@ struct Emitter<'a> {
 
 impl Emitter<'_> {
     fn travel(&mut self, to: [f64; 2]) {
-        if (to[0] - self.pos[0]).abs() < 5e-4 && (to[1] - self.pos[1]).abs() < 5e-4 {
+        if dist(self.pos, to) < MIN_TRAVEL_MM {
             return;
         }
         let b = &mut self.body;
@@ -189,6 +193,7 @@ fn relieve(
 
 #[cfg(test)]
 mod tests {
+    use super::{MIN_TRAVEL_MM, dist};
     use crate::layout::job::{JobPart, Polyline, Sheet};
     use crate::machine::gcode::{GcodeOptions, SheetGcode, write_sheet_with};
     use crate::machine::{Machine, MachineCatalog};
@@ -373,6 +378,35 @@ mod tests {
         )));
         let (runs, _) = cut_path(&g.text);
         assert!(farthest(&zig.points, &runs) <= 0.005);
+    }
+
+    #[test]
+    fn no_travel_shorter_than_a_step() {
+        let a = Polyline {
+            points: vec![[10.0, 10.0], [20.0, 10.0]],
+            closed: false,
+        };
+        let b = Polyline {
+            points: vec![[20.0014, 10.0], [30.0, 10.0]],
+            closed: false,
+        };
+        let g = write(vec![], vec![a, b], &GcodeOptions::default());
+        let mut pos = [0.0f64; 2];
+        for l in g.text.lines().filter(|l| l.starts_with('G')) {
+            let w = |c: char| {
+                l.split(' ')
+                    .find(|t| t.starts_with(c))
+                    .and_then(|t| t[1..].parse::<f64>().ok())
+            };
+            if let (Some(x), Some(y)) = (w('X'), w('Y')) {
+                let d = dist(pos, [x, y]);
+                assert!(
+                    !l.starts_with("G0") || d >= MIN_TRAVEL_MM || [x, y] == [0.0, 0.0],
+                    "a {d} mm travel: {l}"
+                );
+                pos = [x, y];
+            }
+        }
     }
 
     #[test]

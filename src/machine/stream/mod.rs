@@ -16,6 +16,7 @@ mod progress;
 mod recovery;
 mod resume;
 
+pub use crate::machine::wire::strip_line;
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -109,27 +110,6 @@ pub struct Program {
     pub lines: Vec<ProgramLine>,
     /// The machine its header says it was written for (buoyant's `; machine NAME`), if any.
     pub machine: Option<String>,
-}
-
-/// Remove `( ... )` and `; ...` comments and all whitespace from one line.
-pub fn strip_line(raw: &str) -> String {
-    let mut out = String::new();
-    let mut paren = false;
-    for c in raw.chars() {
-        if paren {
-            if c == ')' {
-                paren = false;
-            }
-            continue;
-        }
-        match c {
-            '(' => paren = true,
-            ';' => break,
-            c if c.is_whitespace() => {}
-            c => out.push(c),
-        }
-    }
-    out
 }
 
 /// Bounding box `[min_x, min_y, max_x, max_y]` (mm) of the moves made with the laser on, or of all

@@ -60,7 +60,12 @@ function poseBody() {
   const b = { up: ui.up.map((x) => +x.toFixed(6)) };
   const size = parseFloat($("size").value);
   if ($("size-mode").value === "height") b.height_mm = size;
-  else if (ui.mesh && ui.mesh.volume_mm3 > 0) b.scale = +Math.cbrt((size * 1000) / ui.mesh.volume_mm3).toPrecision(12);
+  else if (ui.mesh && ui.mesh.volume_mm3 > 0) {
+    // A mesh already at the asked volume (to the digits the field shows) keeps its size: no
+    // --scale 0.999999999865 on the command line.
+    const s = Math.cbrt((size * 1000) / ui.mesh.volume_mm3);
+    if (Math.abs(s - 1) > 1e-6) b.scale = +s.toPrecision(12);
+  }
   const fluid = parseFloat($("fluid").value);
   if (fluid !== 1) b.fluid_density_g_cm3 = fluid;
   return b;
@@ -112,9 +117,17 @@ function poseChanged() {
   scheduleSweep();
 }
 
+// The panels whose answer depends on the pose and waterline: out of date from a change until
+// the answer to the request made after it is drawn.
+const PREVIEW_PANELS = ["panel", "feasibility", "command"];
+function markComputing() {
+  for (const id of PREVIEW_PANELS) $(id).classList.add("computing");
+}
+
 let framePending = false;
 function schedulePreview() {
   ui.changedAt = performance.now();
+  markComputing();
   if (framePending) return;
   framePending = true;
   requestAnimationFrame(() => {
@@ -153,8 +166,11 @@ function preview() {
   request("feasibility", "/api/feasibility", Object.assign(waterBody(), { load: $("load").value }), showFeasibility, null, feasibilityFailed);
 }
 
-function showAnalysis(r) {
+function showAnalysis(r, started) {
+  // An answer to a request made before the latest change: a newer one is on its way.
+  if (started !== ui.changedAt) return;
   clearError();
+  $("panel").classList.remove("computing");
   const rows = [
     ["displaced volume", `${fmt(r.displaced_volume_mm3 / 1000, 1)} cm³ (${fmt(r.displaced_mass_g, 0)} g of fluid)`],
     ["C_B", vec(r.center_of_buoyancy_mm) + " mm"],
@@ -185,16 +201,35 @@ function feasibilityAnswered(started) {
 }
 
 function feasibilityFailed(e, started) {
+  if (started !== ui.changedAt) return;
   feasibilityAnswered(started);
+  for (const id of ["feasibility", "command"]) $(id).classList.remove("computing");
   $("feasibility").className = "verdict none";
   $("feasibility").textContent = "could not decide: " + e.message;
 }
 
+// The reasons no loading works, each text once with the loadings it holds for.
+function reasonText(v) {
+  if (!v.reason) return "";
+  const r = v.reasons || {};
+  const byText = new Map();
+  for (const [k, label] of [["plywood", "plywood"], ["bolts", "bolts"], ["cast", "cast"]]) {
+    if (!r[k]) continue;
+    if (!byText.has(r[k])) byText.set(r[k], []);
+    byText.get(r[k]).push(label);
+  }
+  if (!byText.size) return v.reason;
+  return [...byText].map(([t, ks]) => `${ks.join(", ")}: ${t}`).join("; ");
+}
+
 function showFeasibility(v, started) {
+  if (started !== ui.changedAt) return;
   feasibilityAnswered(started);
   const [cls, text] = verdictText(v);
   const gm = v.gm_mm === null || v.gm_mm === undefined ? "" : `, GM ${fmt(v.gm_mm, 1)} mm`;
-  const why = v.reason ? `<div class=reason>${escapeHtml(v.reason)}</div>` : "";
+  const reason = reasonText(v);
+  const why = reason ? `<div class=reason>${escapeHtml(reason)}</div>` : "";
+  $("command").classList.remove("computing");
   $("feasibility").className = "verdict " + cls;
   $("feasibility").innerHTML =
     `<b>${text}</b>${gm} <small>(at ${fmt(v.pixel_mm, 0)} mm pixels; mass ${fmt(v.min_mass_g, 0)}-${fmt(v.solid_mass_g, 0)} g reachable, ${fmt(v.target_mass_g, 0)} g needed)</small>${why}`;
@@ -224,12 +259,16 @@ function drawBar() {
   const bar = $("bar");
   const r = ui.sweep;
   if (!r || !r.waterlines) return;
+  // One cell marks the slider: the nearest (the lower one at a tie, e.g. 42.5 %).
+  let nearest = null;
+  for (const w of r.waterlines)
+    if (!nearest || Math.abs(w.waterline_pct - ui.waterlinePct) < Math.abs(nearest.waterline_pct - ui.waterlinePct) - 1e-9) nearest = w;
   const cells = r.waterlines.map((w) => {
     const [cls, text] = verdictText(w);
-    const here = Math.abs(w.waterline_pct - ui.waterlinePct) <= 2.5 ? " here" : "";
+    const here = w === nearest ? " here" : "";
     return `<span class="cell ${cls}${here}" title="${fmt(w.waterline_pct, 0)} %: ${text}${w.reason ? " - " + escapeHtml(w.reason) : ""}" data-pct="${w.waterline_pct}"></span>`;
   });
-  bar.innerHTML = `<div class=cells>${cells.join("")}</div><small>waterline 5-95 % across; green plywood, yellow bolts, orange cast, grey none (${fmt(r.pixel_mm, 0)} mm pixels, ${fmt(r.wall_ms, 0)} ms)</small>`;
+  bar.innerHTML = `<div class=cells>${cells.join("")}</div><small>waterline 5-95 % across; green plywood, blue bolts, orange cast, grey none (${fmt(r.pixel_mm, 0)} mm pixels, ${fmt(r.wall_ms, 0)} ms)</small>`;
   bar.querySelectorAll(".cell").forEach((c) =>
     c.addEventListener("click", () => {
       $("waterline").value = c.dataset.pct;
@@ -345,9 +384,19 @@ async function onDesign() {
   const r = await runJob($("design-btn"), "/api/design", body, $("design-status"));
   if (!r) return;
   $("verdict").textContent = r.verdict;
+  $("design-summary").textContent = designSummary(r.summary);
   $("command").textContent = r.command;
   $("layers").innerHTML = BuoyantDraw.layers(r.layers, r.bolts);
   $("gz").innerHTML = BuoyantDraw.gz(r.verify);
+}
+
+// What the design asks the maker to put in: layers, bolts, the cast and how much to pour.
+function designSummary(s) {
+  if (!s) return "";
+  const parts = [`${s.layers} layers (${s.layers_cut} with cut-outs)`];
+  if (s.bolts && s.bolts.count) parts.push(`${s.bolts.count} × ${s.bolts.bolt} (${fmt(s.bolts.mass_g, 0)} g)`);
+  if (s.cast) parts.push(`cast: pour ${fmt(s.cast_mass_g, 0)} g of ${s.cast} (${fmt(s.cast_volume_mm3 / 1000, 1)} cm³)`);
+  return parts.join("; ");
 }
 
 async function onMake() {
@@ -360,7 +409,8 @@ async function onMake() {
   const assembly = down.length ? `; ${span} cut face down (engraving underneath): glue the stack out from layer ${down[down.length - 1]} and the one above it` : "";
   $("make-summary").textContent = `${s.sheets} sheet(s) (lower bound ${s.sheets_lower_bound}), ${s.parts} parts, laser time ${fmt(s.estimated_time_s / 60, 1)} min on ${s.machine}${assembly}`;
   const t = Date.now();
-  $("sheets").innerHTML = r.sheets.map((x) => `<figure><img src="${x.svg}?t=${t}" alt="sheet ${x.sheet}"><figcaption>sheet ${x.sheet}</figcaption></figure>`).join("");
+  // Each preview opens the sheet's SVG at full size.
+  $("sheets").innerHTML = r.sheets.map((x) => `<figure><a href="${x.svg}?t=${t}" target="_blank" title="open sheet ${x.sheet} at full size"><img src="${x.svg}?t=${t}" alt="sheet ${x.sheet}"></a><figcaption>sheet ${x.sheet}</figcaption></figure>`).join("");
   // A busy server can drop one of many image requests made at once: ask again, a few times.
   for (const img of $("sheets").querySelectorAll("img")) {
     let tries = 0;

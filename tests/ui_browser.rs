@@ -243,6 +243,25 @@ fn change_and_wait(b: &Browser, script: &str) -> f64 {
 }
 
 // Long because: one browser session walks the page step by step; each step's checks read in order.
+/// `n` waterline changes (from `pct0` % in steps of 3) and `n` pose changes (up tilted by
+/// multiples of `tilt`), alternating: each one's time to its drawn feasibility (ms).
+fn latency_series(b: &Browser, n: usize, pct0: f64, tilt: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut wl, mut pose) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        let pct = pct0 + 3.0 * i as f64;
+        wl.push(change_and_wait(
+            b,
+            &format!("const w = document.getElementById('waterline'); w.value = {pct}; w.dispatchEvent(new Event('input'));"),
+        ));
+        let t = tilt * (i + 1) as f64;
+        pose.push(change_and_wait(
+            b,
+            &format!("document.getElementById('up').value = '1,{t},0'; document.getElementById('up-btn').click();"),
+        ));
+    }
+    (wl, pose)
+}
+
 #[test]
 fn the_page_renders_previews_and_designs_in_a_real_browser() {
     if !have_browser() {
@@ -351,20 +370,7 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
     );
 
     // Preview latency: 10 waterline changes and 10 pose changes.
-    let mut wl = Vec::new();
-    let mut pose = Vec::new();
-    for i in 0..10 {
-        let pct = 30.0 + 3.0 * i as f64;
-        wl.push(change_and_wait(
-            &b,
-            &format!("const w = document.getElementById('waterline'); w.value = {pct}; w.dispatchEvent(new Event('input'));"),
-        ));
-        let tilt = 0.05 * (i + 1) as f64;
-        pose.push(change_and_wait(
-            &b,
-            &format!("document.getElementById('up').value = '1,{tilt},0'; document.getElementById('up-btn').click();"),
-        ));
-    }
+    let (wl, pose) = latency_series(&b, 10, 30.0, 0.05);
     let all: Vec<f64> = wl.iter().chain(&pose).copied().collect();
     println!(
         "preview latency (change to updated feasibility, Spot at 3,700 cm3): median {:.0} ms over 20 changes; waterline changes {:.0} ms, pose changes {:.0} ms",
@@ -382,19 +388,7 @@ fn the_page_renders_previews_and_designs_in_a_real_browser() {
                 .spawn()
                 .expect("start a CPU-bound process"),
         );
-        let (mut wl, mut pose) = (Vec::new(), Vec::new());
-        for i in 0..5 {
-            let pct = 33.0 + 3.0 * i as f64;
-            wl.push(change_and_wait(
-                &b,
-                &format!("const w = document.getElementById('waterline'); w.value = {pct}; w.dispatchEvent(new Event('input'));"),
-            ));
-            let tilt = 0.07 * (i + 1) as f64;
-            pose.push(change_and_wait(
-                &b,
-                &format!("document.getElementById('up').value = '1,{tilt},0'; document.getElementById('up-btn').click();"),
-            ));
-        }
+        let (wl, pose) = latency_series(&b, 5, 33.0, 0.07);
         let worst = wl.iter().chain(&pose).copied().fold(0.0, f64::max);
         println!(
             "preview latency under a second CPU-bound process: waterline changes {:.0} ms, pose changes {:.0} ms (median of 5 each), worst {worst:.0} ms",

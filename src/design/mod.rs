@@ -3,7 +3,7 @@
 //!
 //! Stages: posed mesh -> [`Slices`] (mid-plane sections) -> hydrostatics of the sliced object (the
 //! stack of prisms as a closed mesh, so cavities and tilted layers are exact) -> [`Regions`]
-//! (Eq. 10) -> [`FillGrid`] (pixels of C_i) -> the LP -> rounding -> cut-outs and parts per layer.
+//! (Eq. 10) -> [`FillGrid`](pixels::FillGrid) (pixels of C_i) -> the LP -> rounding -> cut-outs and parts per layer.
 //!
 //! In: a [`crate::mesh::pose::PosedMesh`], a waterline and a material. Out: a [`DesignFile`]
 //! (every layer's outline, cuttable region, cut-outs, loading and the report), written as

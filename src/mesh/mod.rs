@@ -1,15 +1,13 @@
-//! Closed triangle meshes: reading STL (binary and ASCII) and OBJ, welding, and validation.
-//!
 //! Closed triangle meshes: reading mesh files, welding, validation, and the solid they stand for.
 //!
 //! A [`Mesh`] is guaranteed to be an indexed, closed, consistently oriented 2-manifold with outward
 //! normals (every edge shared by exactly two faces in opposite directions), with finite
 //! coordinates in millimetres and no face repeating a vertex: the boundary of its solid. For a
 //! file, that solid is the region where the winding number of all the file's triangles is at
-//! least 1 ([`solid`], the one place that decides inside and outside); several shells are
+//! least 1 (the `solid` module, the one place that decides inside and outside); several shells are
 //! allowed, a shell inside solid material facing inward being a sealed void.
 //!
-//! In: a file (`.stl`, `.obj`) in some unit. Out: a [`Mesh`] in millimetres, and with [`pose`] a
+//! In: a file (`.stl`, `.3mf`, `.obj`, `.ply`) in some unit. Out: a [`Mesh`] in millimetres, and with [`pose`] a
 //! [`pose::PosedMesh`] (turned so the requested direction points up, lowest point at z = 0).
 //! Owns: reading, welding, validation, the solid rule (`solid`, with the exact predicates of
 //! `exact` and the contact scan of `contact`), the pose, and the primitive shapes ([`shapes`])

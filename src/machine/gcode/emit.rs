@@ -378,6 +378,12 @@ mod tests {
         )));
         let (runs, _) = cut_path(&g.text);
         assert!(farthest(&zig.points, &runs) <= 0.005);
+        // `send` counts the same windows in the same file: the lines as they go on the wire.
+        let program = crate::machine::stream::Program::parse(&g.text);
+        let lines: Vec<&str> = program.lines.iter().map(|l| l.text.as_str()).collect();
+        let m = machine();
+        let sent = crate::machine::budget::overloaded_windows(&lines, m.baud, m.travel_feed_mm_min);
+        assert_eq!(sent.overloaded, g.overloaded_windows);
     }
 
     #[test]

@@ -199,6 +199,46 @@ fn make_errors_name_the_problem() {
     let o = run(&["layout", dir.path().to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("buoyant design"));
+    // A model in metres read as millimetres (0.94 mm tall): its height and the flags that
+    // size it, not an internal error, and nothing written.
+    let tiny = write_box(dir.path(), "tiny.stl", [2.0, 1.5, 0.94]);
+    let fresh = dir.path().join("tiny-job");
+    let o = run(&[
+        "make",
+        &tiny,
+        "--waterline",
+        "40%",
+        "--out",
+        fresh.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("0.940 mm tall") && e.contains("--height") && !e.contains("internal error"),
+        "{e}"
+    );
+    assert!(!fresh.join("design.json").exists());
+    // --out naming a file: refused at once, the file left as it was.
+    let file = dir.path().join("not-a-folder");
+    std::fs::write(&file, b"keep me").unwrap();
+    let t = std::time::Instant::now();
+    let o = run(&[
+        "make",
+        &b,
+        "--waterline",
+        "12",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("is a file, not a folder"), "{e}");
+    assert!(
+        t.elapsed().as_secs_f64() < 5.0,
+        "checked only after {:?}",
+        t.elapsed()
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), b"keep me");
     // Bad strip flags are refused before anything is read.
     for (flag, value) in [("--strip-side", "5"), ("--strip-free", "-3")] {
         let o = run(&["layout", dir.path().to_str().unwrap(), flag, value]);

@@ -4,7 +4,8 @@
 
 use good_lp::solvers::clarabel::clarabel;
 use good_lp::{
-    DualValues, Expression, ProblemVariables, Solution, SolutionWithDual, SolverModel, variable,
+    DualValues, Expression, ProblemVariables, ResolutionError, Solution, SolutionWithDual,
+    SolverModel, variable,
 };
 use rustc_hash::FxHashMap;
 
@@ -38,15 +39,49 @@ fn reduced_rhs(
     rhs
 }
 
+/// What an interior-point solve of [`clarabel_groups`] came to.
+enum Groups {
+    /// Solved: the optimal plane.
+    Solved([f64; 3]),
+    /// Proven infeasible (with the rest fixed as it was given).
+    Infeasible,
+    /// Failed numerically on every try: says nothing about feasibility.
+    Failed,
+}
+
 /// Interior-point solve with one variable per group of elements (all of a group share its value);
-/// returns the group values and the optimal plane z = a + b x + c y from the duals.
+/// returns the group values and the optimal plane z = a + b x + c y from the duals. A numerical
+/// failure (no progress, iteration limit) is retried with the costs nudged (see [`super::jitter`])
+/// and is [`Groups::Failed`], never taken for infeasibility.
 fn clarabel_groups(
     p: &FillProblem,
     f: &Frame,
     coords: &[[f64; 4]],
     groups: &[Vec<usize>],
     base: &[f64],
-) -> Option<(Vec<f64>, [f64; 3])> {
+) -> Groups {
+    for attempt in 0..3 {
+        match clarabel_groups_once(p, f, coords, groups, base, attempt) {
+            Ok((_, pl)) => return Groups::Solved(pl),
+            Err(ResolutionError::Infeasible) => return Groups::Infeasible,
+            Err(_) => {}
+        }
+    }
+    Groups::Failed
+}
+
+/// One try of [`clarabel_groups`], the costs nudged by `attempt` (0: none).
+fn clarabel_groups_once(
+    p: &FillProblem,
+    f: &Frame,
+    coords: &[[f64; 4]],
+    groups: &[Vec<usize>],
+    base: &[f64],
+    attempt: u64,
+) -> std::result::Result<(Vec<f64>, [f64; 3]), ResolutionError> {
+    if super::forced_failure(attempt, super::Backend::InteriorPoint) {
+        return Err(ResolutionError::Str("forced failure (test)".into()));
+    }
     let mut free = vec![false; coords.len()];
     for g in groups {
         for &i in g {
@@ -80,7 +115,7 @@ fn clarabel_groups(
         Expression::default(),
     ];
     for (j, a) in agg.iter().enumerate() {
-        obj.add_mul(a[3], xs[j]);
+        obj.add_mul(a[3] + super::jitter(j, attempt), xs[j]);
         rows[0].add_mul(a[0], xs[j]);
         rows[1].add_mul(a[1], xs[j]);
         rows[2].add_mul(a[2], xs[j]);
@@ -90,7 +125,7 @@ fn clarabel_groups(
     let c0 = model.add_constraint(r0.eq(rhs[0]));
     let c1 = model.add_constraint(r1.eq(rhs[1]));
     let c2 = model.add_constraint(r2.eq(rhs[2]));
-    let mut sol = model.solve().ok()?;
+    let mut sol = model.solve()?;
     let vals: Vec<f64> = xs.iter().map(|&x| sol.value(x)).collect();
     let d = sol.compute_dual();
     let lam = [d.dual(c0), d.dual(c1), d.dual(c2)];
@@ -105,7 +140,7 @@ fn clarabel_groups(
             .count()
     };
     let s = if agree(1.0) >= agree(-1.0) { 1.0 } else { -1.0 };
-    Some((vals, [s * lam[0], s * lam[1], s * lam[2]]))
+    Ok((vals, [s * lam[0], s * lam[1], s * lam[2]]))
 }
 
 impl FillProblem {
@@ -177,21 +212,26 @@ fn coarse_plane(
         }
         let base = plane.map_or_else(|| vec![0.0; n], |pl| fixed_by(coords, &pl, &active));
         match clarabel_groups(p, f, coords, &groups, &base) {
-            Some((_, pl)) => {
+            Groups::Solved(pl) => {
                 plane = Some(pl);
                 widen = 1.0;
             }
-            None if plane.is_some() && widen < 8.0 => {
+            Groups::Infeasible | Groups::Failed if plane.is_some() && widen < 8.0 => {
                 widen *= 2.0;
                 rounds += 1;
                 continue;
             }
-            None => {
+            Groups::Infeasible | Groups::Failed => {
                 // Coarse cells or a band may be too restrictive: one interior-point solve over every
                 // element decides feasibility (an interior-point solve stays fast at this size,
-                // unlike the simplex).
+                // unlike the simplex). Where it fails numerically, the exact band over every
+                // element decides, from the last plane found.
                 let singles: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
-                let (_, pl) = clarabel_groups(p, f, coords, &singles, &vec![0.0; n])?;
+                let pl = match clarabel_groups(p, f, coords, &singles, &vec![0.0; n]) {
+                    Groups::Solved(pl) => pl,
+                    Groups::Infeasible => return None,
+                    Groups::Failed => plane.unwrap_or([0.0; 3]),
+                };
                 return Some((pl, (0..n).collect(), rounds));
             }
         }
@@ -244,8 +284,14 @@ fn exact_band(
         let mut thin: Vec<usize> = order[..k].to_vec();
         thin.sort_unstable();
         let base = fixed_by(coords, &pl, &thin);
-        // A numerical failure of the simplex on one band is retried on a wider band.
-        if let Some(vals) = simplex(p, f, &thin, &base).ok().flatten() {
+        // A numerical failure of the simplex on one band is retried on a wider band; on the
+        // whole problem (nothing fixed) it is the error.
+        let whole = k == n;
+        let got = match simplex(p, f, &thin, &base) {
+            Err(e) if whole => return Err(e),
+            got => got.ok().flatten(),
+        };
+        if let Some(vals) = got {
             let frac: Vec<usize> = thin
                 .iter()
                 .copied()
@@ -268,9 +314,15 @@ fn exact_band(
                 continue;
             }
         }
-        if k == order.len() {
-            // The whole band is free and still infeasible with the rest fixed by the plane.
+        if whole {
+            // Every element free and still infeasible: the request has no solution.
             return Ok(None);
+        }
+        if k == order.len() {
+            // The whole band is free and infeasible with the rest fixed by the plane: that says
+            // nothing about the problem, so the band grows to every element.
+            order = (0..n).collect();
+            sort_by_plane(coords, &pl, &mut order);
         }
         k = (k * 4).min(order.len());
         rounds += 1;
@@ -337,7 +389,8 @@ fn plane_through(frac: &[usize], coords: &[[f64; 4]]) -> Option<[f64; 3]> {
 mod tests {
     use rand::{RngExt, SeedableRng};
 
-    use crate::physics::lp::tests::{check, cube_problem};
+    use crate::Error;
+    use crate::physics::lp::tests::{check, cube_problem, failing};
     use crate::physics::lp::{Frame, Strategy, mass_properties, simplex, solve};
 
     #[test]
@@ -365,5 +418,16 @@ mod tests {
             g1[2],
             g2[2]
         );
+    }
+
+    #[test]
+    fn interior_point_failures_are_an_internal_error_not_cannot_center() {
+        // Large enough for the band path; every backend failing used to end in "cannot centre".
+        let p = cube_problem(22, 0.4, 1.3);
+        let e = failing(1000, || solve(&p)).unwrap_err();
+        assert!(matches!(e, Error::Internal { .. }), "{e}");
+        assert!(e.to_string().contains("please report"), "{e}");
+        // With the solvers working the same problem solves.
+        check(&p, &solve(&p).unwrap().unwrap());
     }
 }

@@ -321,28 +321,106 @@ fn simplex(p: &FillProblem, f: &Frame, free: &[usize], base: &[f64]) -> Result<O
     // wood and cast columns at the same pixels). Retrying with every cost nudged by at most
     // 1e-9 x attempt (absolute, in the LP's scaled units: about 1e-5 to 1e-3 of a cost; it moves z_G
     // by ~0.01 mm at most), deterministically, takes another pivot path. The first try is the
-    // unperturbed problem, so whatever solved before solves the same.
-    let mut last = None;
-    for attempt in 0..4 {
-        match simplex_once(p, f, free, base, rhs, attempt) {
+    // unperturbed problem, so whatever solved before solves the same. When every pivot path fails,
+    // the interior-point backend (no basis to go singular) solves the same rows: a solution that is
+    // not a vertex is still a valid fill, and its verdict is never "infeasible" by accident.
+    let mut errors = Vec::new();
+    for attempt in 0..SIMPLEX_ATTEMPTS {
+        match solve_rows(p, f, free, base, rhs, attempt, Backend::Simplex) {
             Ok(v) => return Ok(Some(v)),
             Err(ResolutionError::Infeasible) => return Ok(None),
-            Err(e) => last = Some(e),
+            Err(e) => errors.push(e.to_string()),
         }
     }
-    let e = last.expect("a failed attempt recorded its error");
-    Err(Error::Invalid(format!("the LP solver failed: {e}")))
+    match solve_rows(p, f, free, base, rhs, 0, Backend::InteriorPoint) {
+        Ok(v) => Ok(Some(v)),
+        Err(ResolutionError::Infeasible) => Ok(None),
+        Err(e) => Err(solver_failure(
+            "fill LP",
+            free.len(),
+            &format!("microlp: {}; clarabel: {e}", errors.join(", ")),
+        )),
+    }
 }
 
-/// One simplex solve of [`simplex`]'s problem, the costs perturbed by `attempt` (0: none).
-fn simplex_once(
+/// Simplex tries (the first unperturbed, the rest with [`jitter`]) before the interior-point one.
+pub const SIMPLEX_ATTEMPTS: u64 = 4;
+
+/// The error for an LP that every backend and perturbation failed on numerically: buoyant's
+/// fault, never a verdict on the request.
+pub fn solver_failure(what: &str, vars: usize, errors: &str) -> Error {
+    Error::internal(
+        format!("{what} over {vars} variables"),
+        format!("every LP backend failed numerically ({errors})"),
+    )
+}
+
+/// Which good_lp backend solves the rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Backend {
+    /// microlp: an exact vertex (at most three fractional values).
+    Simplex,
+    /// clarabel: interior point, the fallback when every simplex pivot path fails.
+    InteriorPoint,
+}
+
+/// One solve of [`simplex`]'s problem on `backend`, the costs perturbed by `attempt` (0: none).
+fn solve_rows(
     p: &FillProblem,
     f: &Frame,
     free: &[usize],
     base: &[f64],
     rhs: [f64; 3],
     attempt: u64,
+    backend: Backend,
 ) -> std::result::Result<Vec<f64>, ResolutionError> {
+    if forced_failure(attempt, backend) {
+        return Err(ResolutionError::Str("forced failure (test)".into()));
+    }
+    match backend {
+        Backend::Simplex => solve_with(p, f, free, base, rhs, attempt, microlp),
+        Backend::InteriorPoint => solve_with(
+            p,
+            f,
+            free,
+            base,
+            rhs,
+            attempt,
+            good_lp::solvers::clarabel::clarabel,
+        ),
+    }
+}
+
+/// Whether a unit test asked this attempt to fail as a singular basis would (never outside tests).
+#[cfg(not(test))]
+pub(crate) fn forced_failure(_attempt: u64, _backend: Backend) -> bool {
+    false
+}
+
+/// Whether a unit test asked this attempt to fail: `tests::FORCE_FAIL` counts the simplex tries
+/// to fail, over 100 the interior-point one too.
+#[cfg(test)]
+pub(crate) fn forced_failure(attempt: u64, backend: Backend) -> bool {
+    let n = tests::FORCE_FAIL.with(|c| c.get());
+    match backend {
+        Backend::Simplex => n > attempt,
+        Backend::InteriorPoint => n > 100,
+    }
+}
+
+/// [`solve_rows`] on the good_lp solver `solver`.
+fn solve_with<S: good_lp::Solver>(
+    p: &FillProblem,
+    f: &Frame,
+    free: &[usize],
+    base: &[f64],
+    rhs: [f64; 3],
+    attempt: u64,
+    solver: S,
+) -> std::result::Result<Vec<f64>, ResolutionError>
+where
+    S::Model: SolverModel<Error = ResolutionError>,
+{
     let mut vars = ProblemVariables::new();
     let xs: Vec<_> = free
         .iter()
@@ -362,7 +440,7 @@ fn simplex_once(
         rows[2].add_mul(c[0] * c[2], xs[j]);
     }
     let [r0, r1, r2] = rows;
-    let mut model = vars.minimise(obj).using(microlp);
+    let mut model = vars.minimise(obj).using(solver);
     model.add_constraint(r0.eq(rhs[0]));
     model.add_constraint(r1.eq(rhs[1]));
     model.add_constraint(r2.eq(rhs[2]));
@@ -387,7 +465,7 @@ fn simplex_once(
 }
 
 /// A deterministic cost nudge of about 1e-9 for column `j` on retry `attempt` (0 on the first try).
-fn jitter(j: usize, attempt: u64) -> f64 {
+pub fn jitter(j: usize, attempt: u64) -> f64 {
     if attempt == 0 {
         return 0.0;
     }
@@ -402,8 +480,59 @@ pub fn round(values: &[f64]) -> Vec<bool> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    thread_local! {
+        /// Simplex tries [`solve_rows`] fails on purpose in this thread (over 100: every backend).
+        pub(crate) static FORCE_FAIL: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+    }
+
+    /// Runs `f` with the first `n` solver tries failing numerically, then resets.
+    pub(crate) fn failing<T>(n: u64, f: impl FnOnce() -> T) -> T {
+        FORCE_FAIL.with(|c| c.set(n));
+        let out = f();
+        FORCE_FAIL.with(|c| c.set(0));
+        out
+    }
+
+    #[test]
+    fn a_numerical_failure_is_retried_and_then_an_internal_error() {
+        let p = cube_problem(6, 0.3, 0.0);
+        let clean = solve(&p).unwrap().unwrap();
+        // Two singular pivot paths: the perturbed third try solves it, a vertex as before.
+        let s = failing(2, || solve(&p)).unwrap().unwrap();
+        check(&p, &s);
+        assert!(
+            (s.gm_mm - clean.gm_mm).abs() < 1e-3,
+            "{} vs {}",
+            s.gm_mm,
+            clean.gm_mm
+        );
+        // Every simplex try failing: the interior-point backend gives the same optimum.
+        let s = failing(SIMPLEX_ATTEMPTS, || solve(&p)).unwrap().unwrap();
+        assert!(
+            (s.gm_mm - clean.gm_mm).abs() < 1e-3,
+            "{} vs {}",
+            s.gm_mm,
+            clean.gm_mm
+        );
+        // Every backend failing: an internal error asking for a report, never a verdict.
+        let e = failing(1000, || solve(&p)).unwrap_err();
+        assert!(matches!(e, Error::Internal { .. }), "{e}");
+        let text = e.to_string();
+        assert!(
+            text.contains("please report") && text.contains("forced failure"),
+            "{text}"
+        );
+        // An infeasible request stays a verdict when the solver works.
+        let mut q = cube_problem(4, 0.5, 40.0);
+        q.target.center_xy_mm[0] = 40.0;
+        assert!(matches!(
+            failing(2, || solve(&q)).unwrap(),
+            Err(Infeasible::CannotCenter { .. })
+        ));
+    }
 
     /// A cube of unit pixels; target mass fraction `frac` of the fill, centred.
     pub(crate) fn cube_problem(n: usize, frac: f64, dx: f64) -> FillProblem {

@@ -6,7 +6,7 @@ use rustc_hash::FxHashMap;
 
 use crate::design::bolts::{BoltGeometry, Candidate};
 use crate::design::load::{BoltSolver, DesignContext, MassSum};
-use crate::physics::lp::{Infeasible, PointMass};
+use crate::physics::lp::{self, Infeasible, PointMass};
 use crate::{Error, Result};
 
 /// Target number of coarse wood cells in stage 1.
@@ -66,24 +66,61 @@ pub(super) fn heaviest_g(
         scale: Scale::new(ctx),
         rhs: [0.0; 3],
     };
-    heaviest_of(ctx, fixed_g, &|i, m| stage1.problem(i, m))
+    heaviest_of(ctx, fixed_g, &|i, m, a| stage1.problem(i, m, a))
+}
+
+/// A stage-1 problem builder: (bolts integer, objective the mass, retry attempt).
+type Build<'a> = dyn Fn(bool, bool, u64) -> (Problem, Vec<microlp::Variable>) + 'a;
+
+/// Solve the stage-1 problem `build(integer, objective_mass, attempt)` for its bolt values
+/// (`Ok(None)`: infeasible) and objective. microlp can hit a numerically singular basis (bolt
+/// columns next to the wood of their own cells are nearly dependent): each retry nudges the costs
+/// (see [`lp::jitter`]) for another pivot path, so the first try is the problem as built. A
+/// failure on every try is `Err` with the solver's messages.
+fn solve_stage1(
+    build: &Build,
+    objective_mass: bool,
+) -> std::result::Result<Option<(Vec<f64>, f64)>, String> {
+    let mut errors = Vec::new();
+    for attempt in 0..STAGE1_ATTEMPTS {
+        let (pr, bv) = build(false, objective_mass, attempt);
+        if lp::forced_failure(attempt, lp::Backend::Simplex) {
+            errors.push("forced failure (test)".to_string());
+            continue;
+        }
+        match pr.solve() {
+            Ok(out) => match out.into_solution() {
+                Ok(s) => {
+                    return Ok(Some((
+                        bv.iter().map(|&b| s.var_value(b)).collect(),
+                        s.objective(),
+                    )));
+                }
+                Err(_) => errors.push("interrupted".to_string()),
+            },
+            Err(microlp::Error::Infeasible) => return Ok(None),
+            Err(e) => errors.push(e.to_string()),
+        }
+    }
+    Err(errors.join(", "))
 }
 
 /// [`heaviest_g`] from the problem builder of stage 1.
-fn heaviest_of(
-    ctx: &DesignContext,
-    fixed_g: f64,
-    build: &dyn Fn(bool, bool) -> (Problem, Vec<microlp::Variable>),
-) -> Result<f64> {
-    let (heaviest, _) = build(false, true);
-    let s = heaviest
-        .solve()
-        .map_err(|e| Error::Invalid(format!("bolt mass bound LP failed: {e}")))?
-        .into_solution()
-        .map_err(|_| Error::Invalid("bolt mass bound LP was interrupted".into()))?;
+fn heaviest_of(ctx: &DesignContext, fixed_g: f64, build: &Build) -> Result<f64> {
+    let objective = match solve_stage1(build, true) {
+        Ok(Some((_, o))) => o,
+        // Bounds 0..1 and no balance rows: never infeasible, so this is the solver's fault too.
+        Ok(None) => return Err(lp::solver_failure("bolt mass bound LP", 0, "infeasible")),
+        Err(e) => return Err(lp::solver_failure("bolt mass bound LP", 0, &e)),
+    };
     // The objective is the fill mass in units of the target, on top of the fixed shell.
-    Ok(fixed_g + s.objective() * ctx.target.mass_g)
+    Ok(fixed_g + objective * ctx.target.mass_g)
 }
+
+/// Tries of a stage-1 solve before it is a solver failure.
+const STAGE1_ATTEMPTS: u64 = 6;
+/// Scale of the balance rows per try (the first as built).
+const ROW_SCALES: [f64; 6] = [1.0, 1.0, 10.0, 0.1, 100.0, 0.01];
 
 /// Stage 1's wood: a variable per cell-layer a bolt may use, coarse cells for the rest.
 struct Stage1Wood {
@@ -193,7 +230,12 @@ struct Stage1<'a> {
 impl Stage1<'_> {
     /// The LP (`integer`: bolts binary) balancing mass and centre; `objective_mass` instead asks
     /// for the heaviest fill, without the balance rows.
-    fn problem(&self, integer: bool, objective_mass: bool) -> (Problem, Vec<microlp::Variable>) {
+    fn problem(
+        &self,
+        integer: bool,
+        objective_mass: bool,
+        attempt: u64,
+    ) -> (Problem, Vec<microlp::Variable>) {
         let dir = if objective_mass {
             OptimizationDirection::Maximize
         } else {
@@ -201,9 +243,12 @@ impl Stage1<'_> {
         };
         let mut pr = Problem::new(dir);
         let mut rows = [Vec::new(), Vec::new(), Vec::new()];
+        let mut column = 0;
         let mut add = |pr: &mut Problem, pm: PointMass, int: bool| {
             let c = self.scale.coords(pm);
             let obj = if objective_mass { c[0] } else { c[0] * c[3] };
+            let obj = obj + lp::jitter(column, attempt);
+            column += 1;
             let v = if int {
                 pr.add_integer_var(obj, (0, 1))
             } else {
@@ -229,8 +274,12 @@ impl Stage1<'_> {
             .map(|c| add(&mut pr, c.net, integer))
             .collect();
         if !objective_mass {
+            // Later retries also rescale the balance rows against the unit Eq. 11 rows: the
+            // same LP, another pivot order and conditioning.
+            let k = ROW_SCALES[attempt as usize % ROW_SCALES.len()];
             for (r, b) in rows.into_iter().zip(self.rhs) {
-                pr.add_constraint(r, ComparisonOp::Eq, b);
+                let r: Vec<_> = r.into_iter().map(|(v, c)| (v, c * k)).collect();
+                pr.add_constraint(r, ComparisonOp::Eq, b * k);
             }
         }
         // Eq. 11 with the mounting grid: the bolts covering a cell in a layer <= its wood.
@@ -262,14 +311,12 @@ fn choose(
     stage1: &Stage1,
 ) -> Result<std::result::Result<Placement, Infeasible>> {
     let cands = stage1.cands;
-    let build = |integer: bool, objective_mass: bool| stage1.problem(integer, objective_mass);
-    let (relax, bv) = build(false, false);
-    let sol = match relax.solve() {
-        Ok(out) => match out.into_solution() {
-            Ok(s) => s,
-            Err(_) => return Err(Error::Invalid("bolt placement LP was interrupted".into())),
-        },
-        Err(microlp::Error::Infeasible) => {
+    let build = |integer: bool, objective_mass: bool, attempt: u64| {
+        stage1.problem(integer, objective_mass, attempt)
+    };
+    let values = match solve_stage1(&build, false) {
+        Ok(Some((values, _))) => values,
+        Ok(None) => {
             return Ok(Err(explain_infeasible(
                 ctx,
                 stage1.wood.fixed.mass_g,
@@ -277,17 +324,20 @@ fn choose(
             )?));
         }
         Err(e) => {
-            // A numerical failure next to infeasibility: the mass bound tells which it was.
+            // A numerical failure next to infeasibility: the mass bound (its own LP) proves a
+            // request too light; anything else is the solver's fault, not a verdict.
             return match explain_infeasible(ctx, stage1.wood.fixed.mass_g, &build)? {
                 why @ Infeasible::TooLight { .. } => Ok(Err(why)),
-                _ => Err(Error::Invalid(format!(
-                    "{}: bolt placement LP failed ({e}); try another --pixel or --bolt",
-                    ctx.path.display()
-                ))),
+                _ => Err(Error::internal(
+                    format!("bolt placement LP for {}", ctx.path.display()),
+                    format!(
+                        "every try failed numerically ({e}) over {} bolt candidates",
+                        cands.len()
+                    ),
+                )),
             };
         }
     };
-    let values: Vec<f64> = bv.iter().map(|&b| sol.var_value(b)).collect();
     let fractional: Vec<usize> = (0..cands.len())
         .filter(|&i| values[i] > 1e-6 && values[i] < 1.0 - 1e-6)
         .collect();
@@ -301,7 +351,7 @@ fn choose(
         }));
     }
     if cands.len() <= MILP_MAX_BOLTS {
-        let (milp, bv) = build(true, false);
+        let (milp, bv) = build(true, false, 0);
         let mut opts = SolveOptions::default();
         opts.node_limit = Some(MILP_NODES);
         if let Ok(microlp::SolveOutcome::Solution(s)) = milp.solve_with(opts) {
@@ -357,11 +407,7 @@ fn round_keeping_eq11(values: &[f64], cands: &[Candidate], k: usize) -> (Vec<usi
 /// Why stage 1 has no solution: too heavy even with no bolt and every pixel cut, too light even
 /// fully loaded, or the C_G cannot be centred; `fixed_g` is the shell's mass (the solid less every
 /// pixel).
-fn explain_infeasible(
-    ctx: &DesignContext,
-    fixed_g: f64,
-    build: &dyn Fn(bool, bool) -> (Problem, Vec<microlp::Variable>),
-) -> Result<Infeasible> {
+fn explain_infeasible(ctx: &DesignContext, fixed_g: f64, build: &Build) -> Result<Infeasible> {
     if fixed_g > ctx.target.mass_g {
         return Ok(Infeasible::TooHeavy {
             lightest_g: fixed_g,
@@ -384,6 +430,40 @@ fn explain_infeasible(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::physics::lp::tests::failing;
+
+    /// x + y = 1 (or = 3, infeasible over 0..1), minimise x: the relaxation of a tiny stage 1.
+    fn tiny(rhs: f64) -> impl Fn(bool, bool, u64) -> (Problem, Vec<microlp::Variable>) {
+        move |_, _, attempt| {
+            let mut pr = Problem::new(OptimizationDirection::Minimize);
+            let x = pr.add_var(1.0 + lp::jitter(0, attempt), (0.0, 1.0));
+            let y = pr.add_var(2.0 + lp::jitter(1, attempt), (0.0, 1.0));
+            pr.add_constraint([(x, 1.0), (y, 1.0)], ComparisonOp::Eq, rhs);
+            (pr, vec![x, y])
+        }
+    }
+
+    #[test]
+    fn a_singular_stage_1_is_retried_then_reported_not_taken_for_infeasible() {
+        let clean = solve_stage1(&tiny(1.0), false).unwrap().unwrap();
+        assert!(
+            (clean.0[0] - 1.0).abs() < 1e-9 && clean.0[1].abs() < 1e-9,
+            "{clean:?}"
+        );
+        // Failing pivot paths: the last try (costs nudged) solves the same.
+        let again = failing(STAGE1_ATTEMPTS - 1, || solve_stage1(&tiny(1.0), false));
+        let again = again.unwrap().unwrap();
+        assert!((again.0[0] - clean.0[0]).abs() < 1e-9, "{again:?}");
+        // Every try failing: the solver's messages, not a verdict.
+        let e = failing(STAGE1_ATTEMPTS, || solve_stage1(&tiny(1.0), false)).unwrap_err();
+        assert!(e.contains("forced failure"), "{e}");
+        // A truly infeasible stage 1 is still infeasible after a failed try.
+        assert!(
+            failing(1, || solve_stage1(&tiny(3.0), false))
+                .unwrap()
+                .is_none()
+        );
+    }
 
     #[test]
     fn rounding_keeps_eq_11() {

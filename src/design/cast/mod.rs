@@ -37,6 +37,8 @@ pub const MAX_MOLD_ITERATIONS: usize = 10;
 pub const MASS_TOLERANCE_FRACTION: f64 = 5e-4;
 /// Converged when the C_G mismatch is below this (mm).
 pub const CG_TOLERANCE_MM: f64 = 0.05;
+/// Extra mold iterations after a final LP found the full pocket too heavy or off-centre.
+const MAX_REFITS: usize = 3;
 /// A value at least this is a full cast pixel (the pocket is rounded down, see [`plan`]).
 const FULL_VALUE: f64 = 1.0 - 1e-6;
 /// A pixel covering at least this fraction of its square counts as full.
@@ -87,6 +89,7 @@ pub fn plan(
     round_down(&mut pocket, &values);
     let mut iterations = 0;
     let mut converged = false;
+    let mut refits = 0;
     loop {
         let layout = mold::build_layout(ctx, &cells, &mut pocket, ratio);
         if layout.released > 0 && !pocket.iter().any(|&x| x) {
@@ -99,7 +102,18 @@ pub fn plan(
             )));
         }
         if (converged && layout.released == 0) || iterations >= MAX_MOLD_ITERATIONS {
-            return finish::finish(ctx, &cells, &pocket, &layout, material, iterations);
+            match finish::finish(ctx, &cells, &pocket, &layout, material, iterations)? {
+                // The mold rebuilt for the rounded pocket can leave the full pocket a hair too
+                // heavy or off-centre (within the convergence tolerance) with no free wood left
+                // to make up for it: one more iteration against this mold lets the LP shrink the
+                // pocket instead of calling a castable request infeasible.
+                Err(Infeasible::TooHeavy { .. } | Infeasible::CannotCenter { .. })
+                    if refits < MAX_REFITS =>
+                {
+                    refits += 1;
+                }
+                done => return Ok(done),
+            }
         }
         iterations += 1;
         ctx.check_cancel()?;

@@ -167,8 +167,8 @@ fn spot_intervals_are_confirmed_by_full_designs_at_their_ends() {
         assert!(!o.status.success(), "plywood alone at {pct} %");
         assert!(err(&o).contains("no design"), "{}", err(&o));
     }
-    // Where the sweep says bolts are too light (a bound it computes once per pose), design with
-    // bolts at the sweep's bolt pixel says so too, with the same heaviest mass.
+    // Where the sweep says bolts are too light (a bound it computes once per pose, confirmed at
+    // design's pixels), design with bolts says so too, with the same heaviest mass.
     let w = r["waterlines"]
         .as_array()
         .unwrap()
@@ -178,14 +178,7 @@ fn spot_intervals_are_confirmed_by_full_designs_at_their_ends() {
     let said = w["reasons"]["bolts"].as_str().unwrap();
     let at_most = heaviest_said(said);
     let pct = w["waterline_pct"].as_f64().unwrap();
-    let bolt_px = r["bolt_pixel_mm"].to_string();
-    let o = design_spot_with(
-        &scale,
-        pct,
-        "bolts",
-        &dir.path().join("bolts-too-light"),
-        &["--pixel", &bolt_px],
-    );
+    let o = design_spot(&scale, pct, "bolts", &dir.path().join("bolts-too-light"));
     assert!(!o.status.success(), "bolts at {pct} %");
     assert!(
         err(&o).contains("too light even with bolts")
@@ -356,9 +349,10 @@ fn bad_input_is_refused_with_the_fix() {
 #[test]
 fn a_loading_that_refuses_the_pose_is_a_reason_not_the_end_of_the_sweep() {
     let dir = tempfile::tempdir().unwrap();
-    let b = write_box(dir.path(), "box.stl", [200.0, 120.0, 60.0]);
+    let b = write_box(dir.path(), "box.stl", [40.0, 120.0, 60.0]);
     // Layers stacked sideways: casting needs them stacked upward and refuses. At 85 % solid
-    // plywood (0.63 g/cm3) is too light, so both loadings are tried.
+    // plywood (0.63 g/cm3) is too light, and the 40 mm stack is shorter than a bolt (which
+    // `design` confirms at 2 mm), so both loadings are tried.
     let o = run(&[
         "explore",
         &b,
@@ -416,13 +410,13 @@ fn bolt_verdicts_do_not_depend_on_the_thread_count_where_the_mounting_grid_moves
     };
     let one = sweep("1");
     assert_eq!(one, sweep("2"), "1 and 2 threads");
-    // And what the sweep says at 70 % is what design with bolts at the sweep's bolt pixel says.
+    // And what the sweep says at 70 % is what design with bolts says: a "no" of the sweep is
+    // confirmed at design's pixels.
     let w = &one["waterlines"][2];
     assert_eq!(w["waterline_pct"], 70.0);
     let said = w["reasons"]["bolts"].as_str().unwrap();
     assert_eq!(w["reasons"]["codes"][1], "too_light", "{said}");
     let at_most = heaviest_said(said);
-    let bolt_px = one["bolt_pixel_mm"].to_string();
     let o = run(&[
         "design",
         spot.to_str().unwrap(),
@@ -434,8 +428,6 @@ fn bolt_verdicts_do_not_depend_on_the_thread_count_where_the_mounting_grid_moves
         "70%",
         "--load",
         "bolts",
-        "--pixel",
-        &bolt_px,
         "--no-verify",
         "--out",
         dir.path().join("design").to_str().unwrap(),

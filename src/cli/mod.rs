@@ -369,7 +369,7 @@ pub(crate) struct DesignArgs {
     #[command(flatten)]
     pub(crate) stack: StackArgs,
     /// Pixel size of the fill variables (mm).
-    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = 2.0)]
+    #[arg(long, allow_hyphen_values = true, value_parser = real(), default_value_t = buoyant::design::prepare::DESIGN_PIXEL_MM)]
     pub(crate) pixel: f64,
     /// Dense loading: none (hollowing only), bolts, cast, or auto (the first feasible of those).
     #[arg(long, value_enum, default_value = "none")]

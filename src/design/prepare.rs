@@ -45,6 +45,9 @@ pub struct DesignOptions {
     pub out: PathBuf,
 }
 
+/// `design`'s default pixel size (mm), the resolution its verdicts are decided at.
+pub const DESIGN_PIXEL_MM: f64 = 2.0;
+
 impl DesignOptions {
     /// The command's defaults for `model`, writing to `out`: 1/8 in plywood sliced along z, 6 mm
     /// walls, 4 mm overlaps, 2 mm pixels, no loading (M8x40 bolts and cement when asked).
@@ -56,7 +59,7 @@ impl DesignOptions {
             slice_dir: [0.0, 0.0, 1.0],
             wall_mm: 6.0,
             overlap_mm: 4.0,
-            pixel_mm: 2.0,
+            pixel_mm: DESIGN_PIXEL_MM,
             load: LoadKind::None,
             bolt: "M8x40".into(),
             cast: "cement".into(),

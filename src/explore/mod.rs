@@ -12,7 +12,7 @@ pub mod rank;
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -36,6 +36,10 @@ pub const DEFAULT_PIXEL_MM: f64 = 8.0;
 /// in every layer it spans, and 8 mm pixels along Spot's walls leave no such room where 4 mm and
 /// `design`'s 2 mm do.
 pub const BOLT_PIXEL_MM: f64 = 4.0;
+
+/// Pixel size (mm) at which a "no" of the sweep is confirmed: `design`'s default `--pixel`, so
+/// explore never says a loading fails where `design --load KIND` succeeds.
+pub const CONFIRM_PIXEL_MM: f64 = crate::design::prepare::DESIGN_PIXEL_MM;
 
 /// The waterlines of a sweep, in percent of the posed height: `from..=to` by `step`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -165,7 +169,8 @@ pub struct Reasons {
     /// A cast pocket.
     pub cast: Option<String>,
     /// Short codes of the same (`too_heavy`, `too_light`, `cannot_center`, `unstable`,
-    /// `no_room`, `refused` when the strategy refused the pose or the solver failed, and
+    /// `no_room`, `refused` when the strategy refused the pose, `solver_error` when every LP
+    /// backend failed (an internal error to report, not a verdict), and
     /// `not_needed` for a loading not tried because a simpler one works), in the
     /// order plywood, bolts, cast; empty where a loading works.
     pub codes: [String; 3],
@@ -232,6 +237,9 @@ pub struct Explorer {
     /// Where bolts can go, per offset of the mounting grid (the offset moves with the waterline
     /// on ties; what it holds does not), built when a waterline first needs it.
     bolt_candidates: Mutex<HashMap<(i32, i32), Arc<BoltEntry>>>,
+    /// Pixels at [`CONFIRM_PIXEL_MM`], built when a verdict first needs confirming (`None`: the
+    /// sweep's own pixels are that fine already).
+    fine_grid: OnceLock<std::result::Result<Option<FillGrid>, String>>,
     opts: DesignOptions,
     catalog: Catalog,
     prepare_ms: f64,
@@ -275,6 +283,7 @@ impl Explorer {
             prep,
             bolt_grid,
             bolt_candidates: Mutex::default(),
+            fine_grid: OnceLock::new(),
             opts: opts.design.clone(),
             catalog,
             prepare_ms: start.elapsed().as_secs_f64() * 1e3,
@@ -302,6 +311,7 @@ impl Explorer {
         let (_, target) = self.prep.target_at(h_mm)?;
         let ctx = self.prep.context(target);
         let plywood = Outcome::of(plan_kind(&ctx, LoadKind::None, &self.catalog, &self.opts));
+        let plywood = self.confirmed(LoadKind::None, plywood, &ctx)?;
         // Loading only adds mass (steel and cement are denser than the wood they replace), so a
         // request too heavy for plywood is too heavy for every loading; and where plywood alone
         // works no loading is needed. Only the rest pays for the bolt and casting plans.
@@ -320,9 +330,13 @@ impl Explorer {
                 };
                 // Casting only where bolts fail too, as `--load auto` tries them.
                 let b = Outcome::of(self.bolt_plan(&bolt_ctx));
+                let b = self.confirmed(LoadKind::Bolts, b, &ctx)?;
                 let c = match b {
                     Outcome::Works(_) => Outcome::NotTried("bolts work here"),
-                    _ => Outcome::of(plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts)),
+                    _ => {
+                        let c = plan_kind(&ctx, LoadKind::Cast, &self.catalog, &self.opts);
+                        self.confirmed(LoadKind::Cast, Outcome::of(c), &ctx)?
+                    }
                 };
                 (b, c)
             }
@@ -340,6 +354,54 @@ impl Explorer {
             target.mass_g,
             &outcome,
         ))
+    }
+
+    /// `outcome` of `kind` at the sweep's pixels, or, where it says no for a reason finer pixels
+    /// can change, the outcome `design --load KIND` reaches at [`CONFIRM_PIXEL_MM`]: a coarse grid
+    /// centres and balances less freely (and bolts get fewer mounting cells), so its "cannot
+    /// centre", "unstable" or "no room" is only a guess. Mass bounds of plywood and casting do not
+    /// depend on the pixels (partial pixels are exact), so "too heavy" and their "too light" stand.
+    fn confirmed(&self, kind: LoadKind, outcome: Outcome, ctx: &DesignContext) -> Result<Outcome> {
+        let settled = match &outcome {
+            Outcome::Works(_) | Outcome::NotTried(_) => true,
+            Outcome::Fails(Infeasible::TooHeavy { .. }) => true,
+            Outcome::Fails(Infeasible::TooLight { .. }) => kind != LoadKind::Bolts,
+            Outcome::Fails(_) => false,
+            // A solver failure is never a verdict: the finer problem decides, or is the error.
+            Outcome::Refused(_) | Outcome::Internal(_) => false,
+        };
+        let grid = match self.fine_grid() {
+            Ok(Some(g)) => g,
+            // The sweep already runs at design's pixels: only the bolt grid can be coarser.
+            Ok(None) if kind == LoadKind::Bolts && self.bolt_grid.is_some() => &self.prep.grid,
+            Ok(None) => return Ok(outcome),
+            Err(e) => return Err(Error::Invalid(e.clone())),
+        };
+        if settled {
+            return Ok(outcome);
+        }
+        let fine = DesignContext { grid, ..*ctx };
+        Ok(Outcome::of(plan_kind(
+            &fine,
+            kind,
+            &self.catalog,
+            &self.opts,
+        )))
+    }
+
+    /// The pixels at [`CONFIRM_PIXEL_MM`], built on first use; `None` when the sweep's are as fine.
+    fn fine_grid(&self) -> std::result::Result<Option<&FillGrid>, &String> {
+        let got = self.fine_grid.get_or_init(|| {
+            let px = CONFIRM_PIXEL_MM;
+            if self.opts.pixel_mm <= px {
+                return Ok(None);
+            }
+            let p = &self.prep;
+            FillGrid::new(&p.slices, &p.regions, px, p.sheet.density_g_cm3)
+                .map(Some)
+                .map_err(|e| e.to_string())
+        });
+        got.as_ref().map(Option::as_ref)
     }
 
     /// The candidates and mass bound of the mounting grid at `offset`, from the cache or built
@@ -454,6 +516,9 @@ enum Outcome {
     Refused(String),
     /// Not tried: a simpler loading works (which one, for the reason text).
     NotTried(&'static str),
+    /// The LP solvers failed on every retry ([`Error::Internal`]): buoyant's fault, reported as
+    /// such (code `solver_error`), never as "infeasible".
+    Internal(String),
 }
 
 impl Outcome {
@@ -461,6 +526,7 @@ impl Outcome {
         match r {
             Ok(Ok(p)) => Outcome::Works(Box::new(p)),
             Ok(Err(w)) => Outcome::Fails(w),
+            Err(e @ Error::Internal { .. }) => Outcome::Internal(e.to_string()),
             Err(e) => Outcome::Refused(e.to_string()),
         }
     }
@@ -497,6 +563,7 @@ fn verdict(
             "not_needed".to_string(),
         )),
         Outcome::Refused(msg) => Some((*kind, msg.clone(), "refused".to_string())),
+        Outcome::Internal(msg) => Some((*kind, msg.clone(), "solver_error".to_string())),
         Outcome::Fails(w) => {
             let process = match kind {
                 LoadKind::Bolts => Process::Bolts,

@@ -237,7 +237,9 @@ fn change_and_wait(b: &Browser, script: &str) -> f64 {
     let n = format!(
         "return window.buoyantFeasibilityMs.length > {before} && window.buoyantLastFeasibilityMs"
     );
-    b.wait_for(&n, Duration::from_secs(120), "a feasibility answer")
+    // A bound against a hang, not a speed check: a "no" that explore confirms at design's 2 mm
+    // pixels can take minutes beside a CPU-bound process (speed is measured and printed).
+    b.wait_for(&n, Duration::from_secs(600), "a feasibility answer")
         .as_f64()
         .unwrap()
 }

@@ -235,6 +235,12 @@ pub fn write_job_with(
         files.push(path.clone());
     }
     progress.detail("summary");
+    // The design the job was laid out from, and the summary itself, are files of the folder too.
+    let design_json = dir.join("design.json");
+    if design_json.is_file() {
+        files.insert(0, design_json);
+    }
+    files.push(dir.join("summary.json"));
     let report = &laid.report;
     let summary = JobSummary {
         name: design.name.clone(),
@@ -252,17 +258,7 @@ pub fn write_job_with(
         cut_length_mm: cut,
         estimated_time_s: time,
         nesting_s: report.elapsed_s,
-        files: Vec::new(),
-    };
-    // The design the job was laid out from, and the summary itself, are files of the folder too.
-    let design_json = dir.join("design.json");
-    if design_json.is_file() {
-        files.insert(0, design_json);
-    }
-    files.push(dir.join("summary.json"));
-    let summary = JobSummary {
         files: files.iter().map(|f| f.display().to_string()).collect(),
-        ..summary
     };
     write_summary(dir, &summary)?;
     Ok(summary)

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{data, err as stderr, json, run_here as run, write_file as write};
+use common::{binary_stl, data, err as stderr, json, run_here as run, write_file as write};
 
 /// A unit cube's 12 triangles, outward.
 fn cube_tris() -> Vec<[[f32; 3]; 3]> {
@@ -22,21 +22,6 @@ fn cube_tris() -> Vec<[[f32; 3]; 3]> {
         [3, 7, 5],
     ];
     f.iter().map(|t| [p(t[0]), p(t[1]), p(t[2])]).collect()
-}
-
-fn binary_stl(tris: &[[[f32; 3]; 3]]) -> Vec<u8> {
-    let mut b = vec![0u8; 80];
-    b.extend((tris.len() as u32).to_le_bytes());
-    for t in tris {
-        b.extend([0u8; 12]);
-        for v in t {
-            for c in v {
-                b.extend(c.to_le_bytes());
-            }
-        }
-        b.extend([0u8; 2]);
-    }
-    b
 }
 
 fn expect_error(args: &[&str], needles: &[&str]) {

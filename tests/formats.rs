@@ -205,20 +205,6 @@ fn two_different_objects_are_two_shells() {
     assert!((h - 50.0).abs() < 1e-9, "{h}");
 }
 
-/// A binary STL of `tris` (corners in mm, f32 by format).
-fn stl_bytes(tris: &[[[f32; 3]; 3]]) -> Vec<u8> {
-    let mut b = vec![0u8; 80];
-    b.extend((tris.len() as u32).to_le_bytes());
-    for t in tris {
-        b.extend([0u8; 12]);
-        for c in t.iter().flatten() {
-            b.extend(c.to_le_bytes());
-        }
-        b.extend([0u8; 2]);
-    }
-    b
-}
-
 #[test]
 fn degenerate_triangles_dropped_while_reading_are_counted() {
     let dir = tempfile::tempdir().unwrap();
@@ -231,7 +217,11 @@ fn degenerate_triangles_dropped_while_reading_are_counted() {
     // A repeated corner, and -0.0 against 0.0 (one point).
     tris.insert(3, [[1.0, 2.0, 3.0], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]);
     tris.push([[0.0, 0.0, 0.0], [-0.0, 0.0, -0.0], [10.0, 0.0, 0.0]]);
-    let (vol, j) = volume(&write_file(d, "cube_degenerate.stl", stl_bytes(&tris)));
+    let (vol, j) = volume(&write_file(
+        d,
+        "cube_degenerate.stl",
+        common::binary_stl(&tris),
+    ));
     close(vol, 1000.0);
     let counts = |j: &serde_json::Value| {
         ["triangles_read", "triangles", "degenerate_dropped"].map(|k| j[k].as_u64().unwrap())

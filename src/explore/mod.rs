@@ -370,6 +370,10 @@ impl Explorer {
             // A solver failure is never a verdict: the finer problem decides, or is the error.
             Outcome::Refused(_) | Outcome::Internal(_) => false,
         };
+        // Settled first: the 2 mm grid is built only for an outcome that needs it.
+        if settled {
+            return Ok(outcome);
+        }
         let grid = match self.fine_grid() {
             Ok(Some(g)) => g,
             // The sweep already runs at design's pixels: only the bolt grid can be coarser.
@@ -377,9 +381,6 @@ impl Explorer {
             Ok(None) => return Ok(outcome),
             Err(e) => return Err(Error::Invalid(e.clone())),
         };
-        if settled {
-            return Ok(outcome);
-        }
         let fine = DesignContext { grid, ..*ctx };
         Ok(Outcome::of(plan_kind(
             &fine,

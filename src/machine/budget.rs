@@ -12,12 +12,12 @@
 //! The check errs on the safe side: nominal feeds ignore acceleration, so real moves take longer
 //! than the model says and a window it accepts is accepted a fortiori. A `G1`/`G2`/`G3` before any
 //! `F` is timed at the travel rate (GRBL rejects it anyway), which can only flag more windows.
-//! Bytes are counted as the streamer sends each line ([`strip_line`]: comments and whitespace
+//! Bytes are counted as the streamer sends each line ([`wire_len`]: comments and whitespace
 //! removed, a line left empty not sent), so the G-code header and `send` count the same windows
 //! of the same file (at the same baud and travel rate).
 
 use crate::machine::motion::arc_sweep_rad;
-use crate::machine::wire::strip_line;
+use crate::machine::wire::wire_len;
 
 /// Motion blocks GRBL's planner holds ahead of the running one (its buffer is 16 blocks).
 pub const PLANNER_WINDOW_MOVES: usize = 15;
@@ -158,7 +158,7 @@ pub fn line_costs(lines: &[&str], travel_mm_min: f64) -> Vec<LineCost> {
     lines
         .iter()
         .map(|l| {
-            let sent = strip_line(l).len();
+            let sent = wire_len(l);
             LineCost {
                 bytes: if sent == 0 { 0 } else { sent + 1 },
                 motion_s: st.apply(l, travel_mm_min),

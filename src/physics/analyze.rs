@@ -131,7 +131,7 @@ pub fn analyze(path: &Path, opts: &AnalyzeOptions, timings: &mut Timings) -> Res
     timings.lap("hydrostatics");
     let mut r = AnalyzeReport::of_hydrostatics(path, opts, loaded, &posed, &hs, eq_h);
     if let Some(s) = solid {
-        r.add_solid(&s, &hs, posed.height_mm());
+        r.add_solid(&s, &hs);
     }
     Ok(r)
 }
@@ -240,8 +240,8 @@ impl AnalyzeReport {
         }
     }
 
-    /// Fill in the uniform solid's mass, C_G, GM and equilibrium check (model `height_mm`).
-    fn add_solid(&mut self, s: &SolidMass, hs: &Hydrostatics, height_mm: f64) {
+    /// Fill in the uniform solid's mass, C_G, GM and equilibrium check.
+    fn add_solid(&mut self, s: &SolidMass, hs: &Hydrostatics) {
         let displaced_mass_g = self.displaced_mass_g;
         let g = s.center_of_gravity_mm;
         let cb = hs.center_of_buoyancy_mm;
@@ -257,15 +257,17 @@ impl AnalyzeReport {
         self.gm_min_mm = Some(gm);
         self.mass_excess_pct = Some(excess);
         self.cg_offset_mm = Some(off);
-        self.stable_equilibrium = Some(excess.abs() < 0.1 && off < 1e-3 * height_mm && gm > 0.0);
+        // The conditions are stated once, in `equilibrium_failures`.
+        self.stable_equilibrium = Some(self.equilibrium_failures(gm).is_empty());
     }
 
     /// Which of the equilibrium conditions fail (mass within 0.1 % of the displaced mass, C_G
-    /// on the vertical through C_B, GM > 0), each with its numbers; `gm` is GM_min (mm).
+    /// within 0.1 % of the height of the vertical through C_B, GM > 0), each with its numbers;
+    /// `gm` is GM_min (mm). A NaN fails its condition.
     fn equilibrium_failures(&self, gm: f64) -> Vec<String> {
         let mut why = Vec::new();
         if let Some(x) = self.mass_excess_pct
-            && x.abs() >= 0.1
+            && !(x.abs() < 0.1)
         {
             why.push(format!(
                 "its mass differs from the displaced mass by {x:+.3} % (it floats at this \
@@ -273,13 +275,13 @@ impl AnalyzeReport {
             ));
         }
         if let Some(off) = self.cg_offset_mm
-            && off >= 1e-3 * self.posed_height_mm
+            && !(off < 1e-3 * self.posed_height_mm)
         {
             why.push(format!(
                 "C_G is {off:.3} mm off the vertical through C_B (it would heel until they line up)"
             ));
         }
-        if gm <= 0.0 {
+        if !(gm > 0.0) {
             why.push(format!("GM_min is {gm:.4} mm, not positive"));
         }
         why

@@ -225,14 +225,22 @@ pub fn soup_ascii_stl(s: &Soup) -> String {
 
 /// The soup as a binary STL (f32, as most downloads are), exactly as given.
 pub fn soup_binary_stl(s: &Soup) -> Vec<u8> {
+    let tris: Vec<[[f32; 3]; 3]> = s
+        .faces
+        .iter()
+        .map(|f| f.map(|v| s.vertices[v as usize].map(|c| c as f32)))
+        .collect();
+    binary_stl(&tris)
+}
+
+/// A binary STL of `tris` (corners in mm, f32 by format), normals and attributes zero.
+pub fn binary_stl(tris: &[[[f32; 3]; 3]]) -> Vec<u8> {
     let mut b = vec![0u8; 80];
-    b.extend((s.faces.len() as u32).to_le_bytes());
-    for f in &s.faces {
+    b.extend((tris.len() as u32).to_le_bytes());
+    for t in tris {
         b.extend([0u8; 12]);
-        for &v in f {
-            for c in s.vertices[v as usize] {
-                b.extend((c as f32).to_le_bytes());
-            }
+        for c in t.iter().flatten() {
+            b.extend(c.to_le_bytes());
         }
         b.extend([0u8; 2]);
     }

@@ -180,13 +180,10 @@ pub fn slice(
             "the mesh is flat along the slice direction: nothing to slice".into(),
         ));
     }
-    // Layer i is its section at its mid-plane s0 + (i + 1/2) t: a top layer whose mid-plane is
-    // over the top would be empty, so the stack ends below it.
-    // A mid-plane through the top face still cuts the full section (it counts).
-    let n_layers = ((extent / thickness_mm - 0.5) * (1.0 + 1e-12) + 1e-9)
-        .floor()
-        .max(-1.0)
-        + 1.0;
+    // Layer i is its section at its mid-plane s0 + (i + 1/2) t: the stack holds the layers whose
+    // mid-plane is at or under the top (one through the top face still cuts the full section),
+    // so it never ends in an empty layer. extent > 0, so this is 0 or more.
+    let n_layers = (extent / thickness_mm - 0.5 + 1e-9).floor() + 1.0;
     if n_layers < 1.0 {
         return Err(Error::Invalid(format!(
             "the posed model is {extent:.3} mm tall along the up direction, less than half a \

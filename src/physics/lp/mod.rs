@@ -20,6 +20,7 @@ mod band;
 use std::time::Instant;
 
 use good_lp::ResolutionError;
+use good_lp::solvers::clarabel::clarabel;
 use good_lp::solvers::microlp::microlp;
 use good_lp::{Expression, ProblemVariables, Solution, SolverModel, variable};
 use rustc_hash::FxHashMap;
@@ -379,15 +380,7 @@ fn solve_rows(
     }
     match backend {
         Backend::Simplex => solve_with(p, f, free, base, rhs, attempt, microlp),
-        Backend::InteriorPoint => solve_with(
-            p,
-            f,
-            free,
-            base,
-            rhs,
-            attempt,
-            good_lp::solvers::clarabel::clarabel,
-        ),
+        Backend::InteriorPoint => solve_with(p, f, free, base, rhs, attempt, clarabel),
     }
 }
 

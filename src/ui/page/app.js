@@ -213,10 +213,10 @@ function reasonText(v) {
   if (!v.reason) return "";
   const r = v.reasons || {};
   const byText = new Map();
-  for (const [k, label] of [["plywood", "plywood"], ["bolts", "bolts"], ["cast", "cast"]]) {
+  for (const k of ["plywood", "bolts", "cast"]) {
     if (!r[k]) continue;
     if (!byText.has(r[k])) byText.set(r[k], []);
-    byText.get(r[k]).push(label);
+    byText.get(r[k]).push(k);
   }
   if (!byText.size) return v.reason;
   return [...byText].map(([t, ks]) => `${ks.join(", ")}: ${t}`).join("; ");
